@@ -1,0 +1,38 @@
+"""JAX set-up shared by the whole package: float64 everywhere, a persistent compile cache."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+
+# Float64 must be on before any array is created: the controller's errors live near 1e-10.
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_platforms", os.environ.get("JAX_PLATFORMS", "cpu") or "cpu")
+
+
+def enable_compilation_cache(directory: str | os.PathLike[str] | None = None) -> Path:
+    """Turn on JAX's persistent compilation cache so a second process skips compilation.
+
+    Parameters
+    ----------
+    directory
+        Where compiled executables are kept. Default: ``$PATHFOLLOW_CACHE`` or
+        ``~/.cache/pathfollow/jax``.
+
+    Returns
+    -------
+    Path
+        The cache directory in use.
+    """
+    path = Path(
+        directory
+        or os.environ.get("PATHFOLLOW_CACHE")
+        or Path.home() / ".cache" / "pathfollow" / "jax"
+    )
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path

@@ -1,0 +1,47 @@
+"""The one family of errors pathfollow raises on purpose.
+
+Input errors name the offending field, the value and what would be valid; the CLI prints
+them as one line and exits 2. Numerical failures say when (t) and where (u) they happened;
+the CLI exits 1 and keeps the partial trajectory.
+"""
+
+from __future__ import annotations
+
+
+class PathfollowError(Exception):
+    """Base of every error pathfollow raises on purpose."""
+
+
+class InputError(PathfollowError, ValueError):
+    """Invalid input: a scenario field, a CLI flag or a constructor argument.
+
+    Parameters
+    ----------
+    field
+        Dotted name of the offending field, e.g. ``"path.degree"``.
+    message
+        What is wrong and what would be valid.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}" if field else message)
+
+
+class GeometryError(InputError):
+    """A path whose geometry the chosen frame cannot handle (e.g. zero curvature under Frenet)."""
+
+
+class NumericalError(PathfollowError, RuntimeError):
+    """Numerical trouble during a run, located in time ``t`` and path parameter ``u``."""
+
+    def __init__(self, message: str, t: float | None = None, u: float | None = None) -> None:
+        self.t = t
+        self.u = u
+        where = []
+        if t is not None:
+            where.append(f"t = {t:.6g} s")
+        if u is not None:
+            where.append(f"u = {u:.6g}")
+        super().__init__(f"{message} (at {', '.join(where)})" if where else message)

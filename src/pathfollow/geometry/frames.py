@@ -1,0 +1,173 @@
+"""Moving frames along a path: one interface, S (3x3, first column T) and W (method.md §2).
+
+``W = S^T S' / upsilon`` is the skew body rate per unit arc length, so ``S' = upsilon S W``
+(eq. 5-6) and ``Sdot = sdot S W`` (eq. 7). The controller only ever sees ``S`` and ``W``.
+All functions here are pure JAX and can be jitted, vmapped and differentiated.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pathfollow.geometry.bspline import BSplinePath, PathData, Side, path_derivatives
+
+FrameKind = Literal["frenet", "planar", "bishop"]
+FRAME_KINDS: tuple[str, ...] = ("frenet", "planar", "bishop")
+
+
+class FrameValue(NamedTuple):
+    """A frame at one parameter value.
+
+    Attributes
+    ----------
+    S : jax.Array, shape (3, 3)
+        Rotation whose columns are the frame's axes (T first).
+    W : jax.Array, shape (3, 3)
+        Skew body rate per unit arc length.
+    rates : jax.Array, shape (2,)
+        ``(kappa, tau)`` for Frenet and planar frames, ``(k1, k2)`` for Bishop.
+    speed : jax.Array, shape ()
+        Parametric speed ``upsilon = |r'|``.
+    """
+
+    S: jax.Array
+    W: jax.Array
+    rates: jax.Array
+    speed: jax.Array
+
+
+def frenet_w(kappa: jax.Array, tau: jax.Array) -> jax.Array:
+    """Frenet body rate matrix W (eq. 6), shape (3, 3)."""
+    z = jnp.zeros_like(kappa)
+    return jnp.array([[z, -kappa, z], [kappa, z, -tau], [z, tau, z]])
+
+
+def bishop_w(k1: jax.Array, k2: jax.Array) -> jax.Array:
+    """Bishop body rate matrix W (method.md §2), shape (3, 3)."""
+    z = jnp.zeros_like(k1)
+    return jnp.array([[z, -k1, -k2], [k1, z, z], [k2, z, z]])
+
+
+def frenet_frame(r1: jax.Array, r2: jax.Array, r3: jax.Array) -> FrameValue:
+    """Serret-Frenet frame from r', r'', r''' (eq. 2-3), each shape (3,).
+
+    Undefined (NaN) where ``r' x r'' = 0``; :func:`pathfollow.geometry.frenet_defects`
+    finds such places at set-up so the loop never meets them silently.
+    """
+    speed = jnp.linalg.norm(r1)
+    t = r1 / speed
+    b_vec = jnp.cross(r1, r2)
+    b_norm = jnp.linalg.norm(b_vec)
+    b = b_vec / b_norm
+    n = jnp.cross(b, t)
+    kappa = b_norm / speed**3
+    tau = jnp.dot(b_vec, r3) / b_norm**2
+    s = jnp.stack([t, n, b], axis=1)
+    return FrameValue(s, frenet_w(kappa, tau), jnp.stack([kappa, tau]), speed)
+
+
+def planar_frame(r1: jax.Array, r2: jax.Array) -> FrameValue:
+    """Frame of a planar path: T, N = e_z x T, B = e_z, signed curvature, tau = 0.
+
+    Defined wherever r' != 0, including inflections (no flip).
+    """
+    speed = jnp.hypot(r1[0], r1[1])
+    t = jnp.array([r1[0], r1[1], 0.0]) / speed
+    n = jnp.array([-t[1], t[0], 0.0])
+    b = jnp.array([0.0, 0.0, 1.0])
+    kappa = (r1[0] * r2[1] - r1[1] * r2[0]) / speed**3
+    tau = jnp.zeros_like(kappa)
+    s = jnp.stack([t, n, b], axis=1)
+    return FrameValue(s, frenet_w(kappa, tau), jnp.stack([kappa, tau]), speed)
+
+
+class FramedPath(eqx.Module):
+    """A path with its moving frame: everything the controller needs about the path.
+
+    Attributes
+    ----------
+    data : PathData
+        The curve, evaluated inside JAX.
+    kind : str
+        ``"frenet"``, ``"planar"`` or ``"bishop"`` (static).
+    extra : jax.Array
+        Frame-specific set-up data (Bishop: transported normals per span); empty otherwise.
+    """
+
+    data: PathData
+    kind: str = eqx.field(static=True)
+    extra: jax.Array
+
+    def position(self, u: jax.Array, side: Side = "right") -> jax.Array:
+        """Frame origin r(u), shape (3,)."""
+        return path_derivatives(self.data, u, 0, side)[0]
+
+    def frame(self, u: jax.Array, side: Side = "right") -> FrameValue:
+        """The frame at u (see :class:`FrameValue`)."""
+        if self.kind == "frenet":
+            d = path_derivatives(self.data, u, 3, side)
+            return frenet_frame(d[1], d[2], d[3])
+        if self.kind == "planar":
+            d = path_derivatives(self.data, u, 2, side)
+            return planar_frame(d[1], d[2])
+        if self.kind == "bishop":
+            from pathfollow.geometry.bishop import bishop_frame
+
+            return bishop_frame(self.data, self.extra, u, side)
+        raise ValueError(f"unknown frame kind {self.kind!r}")
+
+
+def make_framed_path(path: BSplinePath, kind: str = "frenet") -> FramedPath:
+    """Attach a frame to a path.
+
+    Parameters
+    ----------
+    path
+        The B-spline path.
+    kind
+        ``"frenet"`` (3D, needs nonzero curvature and C3 for continuous torsion),
+        ``"planar"`` (2D paths only) or ``"bishop"`` (any path, C2 is enough).
+    """
+    from pathfollow.errors import InputError
+
+    if kind not in FRAME_KINDS:
+        raise InputError("path.frame", f"must be one of {', '.join(FRAME_KINDS)}; got {kind!r}")
+    if kind == "planar" and path.dim != 2:
+        raise InputError(
+            "path.frame", "'planar' needs 2D control points; use 'frenet' or 'bishop' in 3D"
+        )
+    extra = jnp.zeros((0,))
+    if kind == "bishop":
+        from pathfollow.geometry.bishop import bishop_setup
+
+        extra = bishop_setup(path)
+    return FramedPath(path.jax_data(), kind, extra)
+
+
+def sample_frames(framed: FramedPath, u: np.ndarray, side: Side = "right") -> dict[str, np.ndarray]:
+    """Evaluate position, frame, rates and speed at many parameter values (numpy out).
+
+    Returns
+    -------
+    dict
+        ``r (N,3)``, ``S (N,3,3)``, ``W (N,3,3)``, ``rates (N,2)``, ``speed (N,)``.
+    """
+    u = jnp.asarray(np.asarray(u, dtype=float))
+
+    @jax.jit
+    def one(v: jax.Array) -> tuple[jax.Array, FrameValue]:
+        return framed.position(v, side), framed.frame(v, side)
+
+    r, fv = jax.vmap(one)(u)
+    return {
+        "r": np.asarray(r),
+        "S": np.asarray(fv.S),
+        "W": np.asarray(fv.W),
+        "rates": np.asarray(fv.rates),
+        "speed": np.asarray(fv.speed),
+    }
