@@ -10,11 +10,9 @@ import sys
 
 import typer
 
-from pathfollow.cli import _app
-from pathfollow.cli._app import app
-
 # Each command lives in its own module and registers itself on import.
-from pathfollow.cli import path_cmd, robot_cmd, run_cmd  # noqa: E402, F401, I001
+from pathfollow.cli import _app, path_cmd, robot_cmd, run_cmd  # noqa: F401
+from pathfollow.cli._app import app
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -28,7 +26,7 @@ def main(argv: list[str] | None = None) -> None:
         app(args=args, prog_name="pathfollow", standalone_mode=False)
     except SystemExit as exc:  # typer/click exit paths
         raise SystemExit(exc.code) from None
-    except BaseException as exc:  # noqa: BLE001 - the one place every error becomes an exit code
+    except BaseException as exc:
         raise SystemExit(_app.report(exc, debug)) from None
     raise SystemExit(0)
 

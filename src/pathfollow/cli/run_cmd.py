@@ -1,3 +1,134 @@
-"""Placeholder: the command module is filled in by its issue."""
+"""``pathfollow run``, ``pathfollow scenarios`` and ``pathfollow paper``."""
 
-from pathfollow.cli._app import app  # noqa: F401
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from pathfollow.cli._app import app
+from pathfollow.errors import InputError, NumericalError
+
+console = Console(stderr=True)
+
+
+def check_out_dir(out: Path, field: str = "--out") -> Path:
+    """Refuse an output folder that is a file or cannot be written, before any work."""
+    if out.exists() and not out.is_dir():
+        raise InputError(field, f"'{out}' is a file, not a folder; choose another --out")
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(field, f"'{probe}' is not writable; choose another --out")
+    return out
+
+
+def _fmt(x: object) -> str:
+    if isinstance(x, float):
+        return f"{x:.3g}"
+    if isinstance(x, list):
+        return "[" + ", ".join(_fmt(v) for v in x) + "]"
+    return str(x)
+
+
+def run_one(scenario_ref: str, out: Path | None, figures: bool, animation: bool):
+    """Load, validate, simulate and write one scenario; returns the RunResult.
+
+    Raises
+    ------
+    InputError
+        Invalid scenario or output folder (nothing is written).
+    NumericalError
+        The run failed; its partial trajectory and summary are written first.
+    """
+    from pathfollow import _jax
+    from pathfollow.runner import prepare, simulate, write_results
+    from pathfollow.scenario import load_scenario
+
+    scenario = load_scenario(scenario_ref)
+    out = check_out_dir(out or Path("results") / scenario.name)
+    setup = prepare(scenario)
+    _jax.enable_compilation_cache()
+    with console.status(
+        f"[bold]{scenario.name}[/]: compiling and simulating {setup.options.t_end:g} s "
+        f"({'digital, Ts = %g s' % setup.options.sample_time if setup.options.sample_time else 'continuous'})"
+    ):
+        result = simulate(setup)
+    with console.status(f"[bold]{scenario.name}[/]: writing results to {out}"):
+        write_results(result, out, figures=figures, animation=animation)
+    s = result.summary
+    if not result.completed:
+        raise NumericalError(
+            f"{s['failure']}; partial trajectory in {out / 'trajectory.partial.npz'}"
+        )
+    table = Table(title=f"{scenario.name} → {out}", show_header=False)
+    for key in (
+        "max_path_error_after_approach",
+        "final_path_error",
+        "max_velocity_error_after_1s",
+        "max_abs_control_after_1s",
+        "knot_control_jump",
+        "wall_time_s",
+    ):
+        table.add_row(key, _fmt(s[key]))
+    table.add_row(
+        "lyapunov_residual (median, max)",
+        _fmt([s["lyapunov_residual"]["median"], s["lyapunov_residual"]["max"]]),
+    )
+    table.add_row("solver steps", _fmt(s["solver"].get("num_steps", s["solver"].get("samples"))))
+    Console().print(table)
+    return result
+
+
+@app.command("run")
+def run_command(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Result folder (default results/<scenario>).")
+    ] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the PNG figures.")] = False,
+    no_animation: Annotated[
+        bool, typer.Option("--no-animation", help="Skip animation.gif.")
+    ] = False,
+) -> None:
+    """Simulate one scenario and write summary.json, trajectory.npz/.csv, figures, animation."""
+    run_one(scenario, out, not no_figures, not no_animation)
+
+
+@app.command("scenarios")
+def scenarios_command() -> None:
+    """List the built-in scenarios."""
+    from pathfollow.scenario import builtin_names, load_scenario
+
+    table = Table(title="built-in scenarios")
+    table.add_column("name")
+    table.add_column("degree")
+    table.add_column("frame")
+    table.add_column("controller")
+    table.add_column("description")
+    for name in builtin_names():
+        sc = load_scenario(name)
+        ctrl = (
+            f"digital Ts={sc.controller.sample_time:g}s, {sc.controller.zdot_ref}"
+            if sc.controller.sample_time
+            else "continuous, exact"
+        )
+        table.add_row(name, str(sc.path.degree), sc.path.frame, ctrl, sc.description)
+    Console().print(table)
+
+
+@app.command("paper")
+def paper_command(
+    out: Annotated[Path, typer.Option("--out", help="Result folder.")] = Path("results/paper"),
+    no_animation: Annotated[bool, typer.Option("--no-animation", help="Skip the GIFs.")] = False,
+) -> None:
+    """Reproduce the paper's study: paper-k3 and paper-k4, every figure, report.md."""
+    from pathfollow.report import write_paper_report
+
+    check_out_dir(out)
+    write_paper_report(out, animation=not no_animation, console=console)

@@ -34,6 +34,22 @@ def _finite_array(value: object, name: str) -> np.ndarray:
     return arr
 
 
+def _check_not_ragged(points: object) -> None:
+    # numpy's own message for a ragged list ("inhomogeneous shape") does not say which point.
+    if isinstance(points, np.ndarray) or not isinstance(points, Sequence):
+        return
+    lengths = [len(p) if isinstance(p, Sequence | np.ndarray) else None for p in points]
+    if None in lengths or len(set(lengths)) <= 1:
+        return
+    first = lengths[0]
+    i = next(j for j, n in enumerate(lengths) if n != first)
+    raise InputError(
+        "path.control_points",
+        f"all points need the same number of coordinates (2 or 3): point 0 has {first}, "
+        f"point {i} has {lengths[i]}",
+    )
+
+
 def clamped_uniform_knots(n_points: int, degree: int, domain: tuple[float, float]) -> np.ndarray:
     """Clamped knot vector with uniformly spaced simple interior knots (eq. 22).
 
@@ -120,7 +136,7 @@ def path_derivatives(data: PathData, u: jax.Array, order: int, side: Side = "rig
     return jnp.stack(rows)
 
 
-def _derivative(g):  # noqa: ANN001, ANN202 - tiny closure factory
+def _derivative(g):  # tiny closure factory
     def dg(v: jax.Array) -> jax.Array:
         return jax.jvp(g, (v,), (jnp.ones_like(v),))[1]
 
@@ -184,6 +200,7 @@ class BSplinePath:
         degree = int(degree)
         if degree < 1:
             raise InputError("path.degree", f"must be >= 1, got {degree}")
+        _check_not_ragged(control_points)
         pts = _finite_array(control_points, "path.control_points")
         if pts.ndim != 2 or pts.shape[1] not in (2, 3):
             raise InputError(
@@ -310,7 +327,7 @@ class BSplinePath:
         x = (u - self.breaks[idx])[..., None]
         c = self.coeffs[idx]  # (..., k+1, 3)
         k = self.degree
-        acc = np.zeros(u.shape + (3,))
+        acc = np.zeros((*u.shape, 3))
         for m in range(k, nu - 1, -1):
             acc = acc * x + c[..., m, :] * (math.factorial(m) / math.factorial(m - nu))
         return acc if embed else acc[..., : self.dim]

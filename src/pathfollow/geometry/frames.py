@@ -7,6 +7,7 @@ All functions here are pure JAX and can be jitted, vmapped and differentiated.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
 import equinox as eqx
@@ -122,7 +123,9 @@ class FramedPath(eqx.Module):
         raise ValueError(f"unknown frame kind {self.kind!r}")
 
 
-def make_framed_path(path: BSplinePath, kind: str = "frenet") -> FramedPath:
+def make_framed_path(
+    path: BSplinePath, kind: str = "frenet", normal: Sequence[float] | None = None
+) -> FramedPath:
     """Attach a frame to a path.
 
     Parameters
@@ -132,6 +135,9 @@ def make_framed_path(path: BSplinePath, kind: str = "frenet") -> FramedPath:
     kind
         ``"frenet"`` (3D, needs nonzero curvature and C3 for continuous torsion),
         ``"planar"`` (2D paths only) or ``"bishop"`` (any path, C2 is enough).
+    normal
+        Bishop only: the initial normal N1 at the path's start (projected onto the plane
+        normal to T); by default a deterministic choice.
     """
     from pathfollow.errors import InputError
 
@@ -145,7 +151,7 @@ def make_framed_path(path: BSplinePath, kind: str = "frenet") -> FramedPath:
     if kind == "bishop":
         from pathfollow.geometry.bishop import bishop_setup
 
-        extra = bishop_setup(path)
+        extra = bishop_setup(path, normal)
     return FramedPath(path.jax_data(), kind, extra)
 
 

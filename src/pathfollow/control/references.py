@@ -1,0 +1,69 @@
+"""References of the path-following task: the path-parameter rate and the desired d_d(t).
+
+``d_d(t)`` moves the desired position relative to the path from ``d(0)`` (where the robot
+starts) to ``offset`` over an approach (method.md §6). Its exact time derivative comes from
+``jax.jvp``, so no formula is written twice.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+APPROACH_KINDS: tuple[str, ...] = ("quintic", "exponential")
+
+
+def quintic_blend(x: jax.Array) -> jax.Array:
+    """sigma(x) = 10x^3 - 15x^4 + 6x^5 on [0, 1], 0 before, 1 after (C2 at both ends)."""
+    x = jnp.clip(x, 0.0, 1.0)
+    return x**3 * (10.0 + x * (-15.0 + 6.0 * x))
+
+
+class Reference(eqx.Module):
+    """Path-parameter rate udot(t) and desired position d_d(t) relative to the path.
+
+    Attributes
+    ----------
+    d0 : jax.Array, shape (3,)
+        ``d(0)``, the robot's position in the path frame at t = 0.
+    offset : jax.Array, shape (3,)
+        Desired ``d`` after the approach.
+    duration : float
+        Quintic: the blend time ``T_a``. Exponential: the time constant.
+    kind : str
+        ``"quintic"`` or ``"exponential"`` (static).
+    udot : float or callable
+        Constant path-parameter rate, or a JAX function of t (static).
+    """
+
+    d0: jax.Array
+    offset: jax.Array
+    duration: jax.Array
+    kind: str = eqx.field(static=True, default="quintic")
+    udot_fn: Callable[[jax.Array], jax.Array] | None = eqx.field(static=True, default=None)
+    udot_const: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(0.5))
+
+    def udot(self, t: jax.Array) -> jax.Array:
+        """Path-parameter rate at time t, shape ()."""
+        if self.udot_fn is not None:
+            return jnp.asarray(self.udot_fn(t), dtype=float)
+        return self.udot_const + 0.0 * t
+
+    def d_des(self, t: jax.Array) -> jax.Array:
+        """Desired position in the path frame d_d(t), shape (3,)."""
+        if self.kind == "quintic":
+            w = 1.0 - quintic_blend(t / self.duration)
+        else:
+            w = jnp.exp(-t / self.duration)
+        return self.offset + (self.d0 - self.offset) * w
+
+    def d_des_dot(self, t: jax.Array) -> jax.Array:
+        """Exact time derivative of d_d(t) (by jax.jvp), shape (3,)."""
+        return jax.jvp(self.d_des, (t,), (jnp.ones_like(t),))[1]
+
+    def approach_time(self) -> float:
+        """Time after which d_d has (practically) reached the offset."""
+        return float(self.duration) * (1.0 if self.kind == "quintic" else 5.0)

@@ -1,0 +1,141 @@
+"""The reduced model in the auxiliary velocities ``z`` (paper eq. 12, 14, 15).
+
+With ``G_f = blockdiag(G(q_p), I_m)`` and ``qdot = G_f z``, the constraint forces
+``A^T lambda`` drop out of eq. 13 after multiplying by ``G_f^T`` (``A G = 0``):
+
+    Q* zdot + C* z + D* = B* u                                                   (eq. 14)
+    Q* = G_f^T Q G_f,  C* = G_f^T (Q Gdot_f + C G_f),  D* = G_f^T D,  B* = G_f^T B
+
+and ``C_K* = (Qdot* - C* - C*^T) / 2`` makes ``Qdot* = (C* + C_K*) + (C* + C_K*)^T``
+(eq. 15). ``Qdot*`` and ``Gdot_f`` are directional derivatives along ``qdot = G_f z``,
+computed with :func:`jax.jvp`. With ``C`` from Christoffel symbols (``Qdot = C + C^T``)
+``C_K*`` vanishes identically; the general formula is kept so that any description works.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pathfollow.robot._small import mm, mv, tmm
+from pathfollow.robot.description import MobileManipulator
+from pathfollow.robot.dynamics import (
+    christoffel_matrix,
+    gravity_vector,
+    input_matrix,
+    mass_matrix,
+    mass_matrix_and_derivative,
+)
+
+
+class ReducedDynamics(NamedTuple):
+    """The terms of the reduced model (eq. 14-15) at one state ``(q, z)``.
+
+    Attributes
+    ----------
+    Q : jax.Array, shape (n_z, n_z)
+        ``Q*``, symmetric positive definite.
+    C : jax.Array, shape (n_z, n_z)
+        ``C*``.
+    D : jax.Array, shape (n_z,)
+        ``D*``.
+    B : jax.Array, shape (n_z, n_z)
+        ``B*`` (the identity for the reference robot).
+    CK : jax.Array, shape (n_z, n_z)
+        ``C_K*``.
+    """
+
+    Q: jax.Array
+    C: jax.Array
+    D: jax.Array
+    B: jax.Array
+    CK: jax.Array
+
+
+def G_f(model: MobileManipulator, q: jax.Array) -> jax.Array:
+    """``G_f(q) = blockdiag(G(q_p), I_m)``, so that ``qdot = G_f z`` (eq. 12), shape (n_q, n_z)."""
+    g = model.platform_G(q[: model.n_p])
+    return jax.scipy.linalg.block_diag(g, jnp.eye(model.n_m, dtype=g.dtype))
+
+
+def end_effector(model: MobileManipulator, q: jax.Array) -> jax.Array:
+    """The guidance point ``p(q)``, shape (3,)."""
+    return model.guidance_point(q)
+
+
+def jacobian_star(model: MobileManipulator, q: jax.Array) -> jax.Array:
+    """``J*(q) = [J1 G, J2] = (dp/dq) G_f`` so that ``pdot = J* z`` (eq. 12), shape (3, n_z)."""
+    return mm(jax.jacfwd(model.guidance_point)(q), G_f(model, q))
+
+
+def reduced_mass_matrix(model: MobileManipulator, q: jax.Array) -> jax.Array:
+    """``Q*(q) = G_f^T Q G_f`` (eq. 14), shape (n_z, n_z)."""
+    gf = G_f(model, q)
+    return tmm(gf, mm(mass_matrix(model, q), gf))
+
+
+def _reduced_terms(
+    model: MobileManipulator, q: jax.Array, z: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
+    """``Q*, C*, D*, B*`` and ``qdot``; shared by :func:`reduced_dynamics` and
+    :func:`forward_dynamics` so that XLA can merge the two when both are traced together."""
+    gf = G_f(model, q)
+    qdot = mv(gf, z)
+    gf_dot = jax.jvp(lambda x: G_f(model, x), (q,), (qdot,))[1]
+    Q, dQ = mass_matrix_and_derivative(model, q)
+    C = christoffel_matrix(dQ, qdot)
+    q_star = tmm(gf, mm(Q, gf))
+    c_star = tmm(gf, mm(Q, gf_dot) + mm(C, gf))
+    d_star = mv(gf.T, gravity_vector(model, q))
+    b_star = tmm(gf, input_matrix(model, q))
+    return q_star, c_star, d_star, b_star, qdot
+
+
+def reduced_dynamics(model: MobileManipulator, q: jax.Array, z: jax.Array) -> ReducedDynamics:
+    """All terms of the reduced model (eq. 14) and the correction ``C_K*`` (eq. 15).
+
+    Parameters
+    ----------
+    model
+        The description.
+    q : jax.Array, shape (n_q,)
+    z : jax.Array, shape (n_z,)
+
+    Returns
+    -------
+    ReducedDynamics
+        ``Q*, C*, D*, B*, C_K*`` with ``C_K* = (Qdot* - C* - C*^T) / 2`` and ``Qdot*`` the
+        derivative of ``Q*(q)`` along ``qdot = G_f z`` (by :func:`jax.jvp`).
+    """
+    q_star, c_star, d_star, b_star, qdot = _reduced_terms(model, q, z)
+    q_star_dot = jax.jvp(lambda x: reduced_mass_matrix(model, x), (q,), (qdot,))[1]
+    c_k = 0.5 * (q_star_dot - c_star - c_star.T)
+    return ReducedDynamics(q_star, c_star, d_star, b_star, c_k)
+
+
+def forward_dynamics(
+    model: MobileManipulator, q: jax.Array, z: jax.Array, u: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """State derivative of the reduced model under inputs ``u`` (eq. 12, 14).
+
+    Parameters
+    ----------
+    model
+        The description.
+    q : jax.Array, shape (n_q,)
+    z : jax.Array, shape (n_z,)
+    u : jax.Array, shape (n_z,)
+        Inputs (wheel torques, joint torques/forces).
+
+    Returns
+    -------
+    qdot : jax.Array, shape (n_q,)
+        ``G_f(q) z``.
+    zdot : jax.Array, shape (n_z,)
+        ``Q*^-1 (B* u - C* z - D*)``.
+    """
+    q_star, c_star, d_star, b_star, qdot = _reduced_terms(model, q, z)
+    zdot = jnp.linalg.solve(q_star, mv(b_star, u) - mv(c_star, z) - d_star)
+    return qdot, zdot

@@ -1,0 +1,223 @@
+"""The reference robot: a differential-drive (unicycle) platform carrying an RPR arm.
+
+Geometry, masses and inertias are those of ``shared/docs/reference-robot.md``, every one
+overridable through :class:`UnicycleRPRParams`. Coordinates
+
+    q = (x, y, theta, q1, q2, q3),   z = (omega_R, omega_L, q1dot, q2dot, q3dot),
+    u = (tau_R, tau_L, tau_1, f_2, tau_3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from pathfollow.robot._small import mm
+from pathfollow.robot.description import MobileManipulator
+from pathfollow.robot.params import RobotParams, param
+
+
+@dataclass(frozen=True)
+class UnicycleRPRParams(RobotParams):
+    """Parameters of the reference robot (SI units), validated at construction.
+
+    Raises
+    ------
+    pathfollow.errors.InputError
+        Named ``robot.params.<name>``: masses, lengths and the wheel radius must be > 0,
+        inertias and gravity >= 0, the mount position finite.
+    """
+
+    wheel_radius: float = param(0.1, "m", "wheel radius R", "positive")
+    half_track: float = param(0.3, "m", "half the distance between the wheels b", "positive")
+    platform_mass: float = param(
+        30.0, "kg", "platform mass m_p (CoM at the axle midpoint)", "positive"
+    )
+    platform_inertia: float = param(1.5, "kg m^2", "platform yaw inertia I_p", "nonnegative")
+    mount_offset: float = param(
+        0.2, "m", "arm mount ahead of the axle midpoint l (signed)", "finite"
+    )
+    mount_height: float = param(0.3, "m", "arm mount height h (signed)", "finite")
+    link1_mass: float = param(
+        2.0, "kg", "link 1 mass m1 (on the joint-1 axis at height h)", "positive"
+    )
+    link1_inertia: float = param(0.02, "kg m^2", "link 1 yaw inertia I1", "nonnegative")
+    link2_mass: float = param(2.0, "kg", "link 2 (carriage) mass m2, at M + (0, 0, q2)", "positive")
+    link2_inertia: float = param(0.02, "kg m^2", "link 2 yaw inertia I2", "nonnegative")
+    link3_mass: float = param(1.5, "kg", "link 3 (uniform rod) mass m3", "positive")
+    link3_length: float = param(0.8, "m", "link 3 length l3 (joint 3 to end effector)", "positive")
+    gravity: float = param(9.81, "m/s^2", "gravitational acceleration g (along -z)", "nonnegative")
+
+
+def _rot_z(angle: jax.Array) -> jax.Array:
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
+    return jnp.array([[c, -s, zero], [s, c, zero], [zero, zero, one]])
+
+
+def _rot_y(angle: jax.Array) -> jax.Array:
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
+    return jnp.array([[c, zero, s], [zero, one, zero], [-s, zero, c]])
+
+
+class UnicycleRPR(MobileManipulator):
+    """Unicycle + RPR arm as a :class:`MobileManipulator` (bodies: platform, links 1-3).
+
+    The parameters are a static (hashable) field: they are compile-time constants of any
+    jitted function that takes the model, and a new parameter set compiles anew.
+
+    Attributes
+    ----------
+    params : UnicycleRPRParams
+    """
+
+    params: UnicycleRPRParams = eqx.field(static=True)
+
+    n_p: ClassVar[int] = 3
+    n_eta: ClassVar[int] = 2
+    n_m: ClassVar[int] = 3
+
+    def platform_G(self, q_p: jax.Array) -> jax.Array:
+        """``G(q_p)`` of the differential drive (eq. 10), shape (3, 2)."""
+        r, b = self.params.wheel_radius, self.params.half_track
+        c, s = jnp.cos(q_p[2]), jnp.sin(q_p[2])
+        half = 0.5 * r
+        yaw = r / (2.0 * b)
+        return jnp.array([[half * c, half * c], [half * s, half * s], [yaw, -yaw]])
+
+    def platform_B(self, q_p: jax.Array) -> jax.Array:
+        """``B_p(q_p) = (1/R) [[c, c], [s, s], [b, -b]]``, so ``G^T B_p = I_2``; shape (3, 2)."""
+        r, b = self.params.wheel_radius, self.params.half_track
+        c, s = jnp.cos(q_p[2]), jnp.sin(q_p[2])
+        return jnp.array([[c, c], [s, s], [b, -b]]) / r
+
+    def _carriage(self, q: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """Mount point ``M``, carriage point ``M + (0, 0, q2)`` and heading ``psi``."""
+        x, y, theta, q1, q2 = q[0], q[1], q[2], q[3], q[4]
+        l, h = self.params.mount_offset, self.params.mount_height
+        mount = jnp.stack([x + l * jnp.cos(theta), y + l * jnp.sin(theta), jnp.full_like(x, h)])
+        carriage = mount + jnp.stack([jnp.zeros_like(q2), jnp.zeros_like(q2), q2])
+        return mount, carriage, theta + q1
+
+    def body_poses(self, q: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """CoM positions (4, 3) and rotations (4, 3, 3) of platform, link 1, 2, 3.
+
+        Link 3's axes are ``Rz(psi) Ry(q3)``: its local +z runs along the rod, so q3 = 0
+        points it up and q3 = pi/2 along the heading psi.
+        """
+        theta, q3 = q[2], q[5]
+        mount, carriage, psi = self._carriage(q)
+        rz_psi = _rot_z(psi)
+        rot3 = mm(rz_psi, _rot_y(q3))
+        c3 = carriage + 0.5 * self.params.link3_length * rot3[:, 2]
+        platform = jnp.stack([q[0], q[1], jnp.zeros_like(q[0])])
+        positions = jnp.stack([platform, mount, carriage, c3])
+        rotations = jnp.stack([_rot_z(theta), rz_psi, rz_psi, rot3])
+        return positions, rotations
+
+    def body_inertias(self) -> tuple[jax.Array, jax.Array]:
+        """Masses (4,) and body-frame inertias (4, 3, 3).
+
+        Only yaw inertias are given for the platform and links 1-2 (they only ever yaw);
+        link 3 is a thin uniform rod, ``m3 l3^2 / 12`` transverse and zero axial.
+        """
+        p = self.params
+        transverse = p.link3_mass * p.link3_length**2 / 12.0
+        masses = jnp.array([p.platform_mass, p.link1_mass, p.link2_mass, p.link3_mass])
+        inertias = jnp.stack(
+            [
+                jnp.diag(jnp.array([0.0, 0.0, p.platform_inertia])),
+                jnp.diag(jnp.array([0.0, 0.0, p.link1_inertia])),
+                jnp.diag(jnp.array([0.0, 0.0, p.link2_inertia])),
+                jnp.diag(jnp.array([transverse, transverse, 0.0])),
+            ]
+        )
+        return masses, inertias
+
+    def gravity(self) -> jax.Array:
+        """``(0, 0, -g)``."""
+        return jnp.array([0.0, 0.0, -self.params.gravity])
+
+    def guidance_point(self, q: jax.Array) -> jax.Array:
+        """End effector at the tip of link 3 (reference-robot.md), shape (3,)."""
+        _, carriage, psi = self._carriage(q)
+        q3 = q[5]
+        direction = jnp.stack([jnp.sin(q3) * jnp.cos(psi), jnp.sin(q3) * jnp.sin(psi), jnp.cos(q3)])
+        return carriage + self.params.link3_length * direction
+
+
+class UnicycleRPRClosedForm(UnicycleRPR):
+    """The reference robot with its energies in closed form (reference-robot.md).
+
+    Same bodies, constraint and guidance point as :class:`UnicycleRPR`; only ``T``, ``Q``
+    and ``V`` are written as scalar expressions. ``C``, ``D`` and the reduction still come
+    from autodiff. Why: XLA fuses scalar arithmetic into a few kernels, whereas the
+    rotation-matrix route spends most of its time in many tiny array kernels. Measured (CPU,
+    float64): the state Jacobian of ``forward_dynamics``, which an implicit solver's Newton
+    iteration needs, costs ~0.13 ms instead of ~1.2 ms, one ``reduced_dynamics`` call
+    ~60 us instead of ~100 us. Tests hold both versions equal to 1e-12.
+    """
+
+    def kinetic_energy(self, q: jax.Array, qdot: jax.Array) -> jax.Array:
+        """``T`` as written in reference-robot.md, shape ()."""
+        p = self.params
+        theta, q1, q3 = q[2], q[3], q[5]
+        xd, yd, thd, q1d, q2d, q3d = (qdot[i] for i in range(6))
+        l, half = p.mount_offset, 0.5 * p.link3_length
+        c, s = jnp.cos(theta), jnp.sin(theta)
+        psi = theta + q1
+        cp, sp = jnp.cos(psi), jnp.sin(psi)
+        s3, c3 = jnp.sin(q3), jnp.cos(q3)
+        psid = thd + q1d
+        vmx, vmy = xd - l * s * thd, yd + l * c * thd
+        v3x = vmx + half * (c3 * cp * q3d - s3 * sp * psid)
+        v3y = vmy + half * (c3 * sp * q3d + s3 * cp * psid)
+        v3z = q2d - half * s3 * q3d
+        vm2 = vmx * vmx + vmy * vmy
+        rod = p.link3_mass * p.link3_length**2 / 12.0
+        two_t = (
+            p.platform_mass * (xd * xd + yd * yd)
+            + p.platform_inertia * thd * thd
+            + p.link1_mass * vm2
+            + (p.link1_inertia + p.link2_inertia) * psid * psid
+            + p.link2_mass * (vm2 + q2d * q2d)
+            + p.link3_mass * (v3x * v3x + v3y * v3y + v3z * v3z)
+            + rod * (psid * psid * s3 * s3 + q3d * q3d)
+        )
+        return 0.5 * two_t
+
+    def mass_matrix(self, q: jax.Array) -> jax.Array:
+        """``Q(q)``: the Hessian in ``qdot`` of the closed-form ``T``, shape (6, 6)."""
+        return jax.hessian(self.kinetic_energy, argnums=1)(q, jnp.zeros_like(q))
+
+    def potential(self, q: jax.Array) -> jax.Array:
+        """``V = g (m1 h + m2 (h + q2) + m3 (h + q2 + l3/2 cos q3))``, shape ()."""
+        p = self.params
+        h, q2 = p.mount_height, q[4]
+        return p.gravity * (
+            p.link1_mass * h
+            + p.link2_mass * (h + q2)
+            + p.link3_mass * (h + q2 + 0.5 * p.link3_length * jnp.cos(q[5]))
+        )
+
+
+def unicycle_rpr(
+    params: UnicycleRPRParams | None = None, *, closed_form: bool = True
+) -> UnicycleRPR:
+    """The reference robot.
+
+    Parameters
+    ----------
+    params
+        Its parameters; default reference-robot.md's values.
+    closed_form
+        ``True`` (default): :class:`UnicycleRPRClosedForm`, the fast one for the closed loop.
+        ``False``: :class:`UnicycleRPR`, energies derived from the bodies' poses.
+    """
+    params = params if params is not None else UnicycleRPRParams()
+    return UnicycleRPRClosedForm(params) if closed_form else UnicycleRPR(params)

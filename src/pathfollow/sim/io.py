@@ -1,0 +1,121 @@
+"""Result files written atomically: a temporary file in the same folder, then a rename.
+
+An interrupted run (Ctrl-C, SIGKILL) therefore never leaves a half-written file: either
+the previous version or the complete new one is there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
+
+    The temporary name keeps ``suffix`` (e.g. ``".png"``) so writers that pick a format
+    from the extension still work.
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix + ".tmp", dir=target.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        with open(tmp_path, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp_path, target)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp_path.unlink()
+
+
+def write_text_atomic(target: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``target`` atomically."""
+    with atomic_path(target) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(target)
+
+
+def write_with_atomic(target: str | os.PathLike[str], writer: Callable[[IO[bytes]], Any]) -> Path:
+    """Call ``writer(file_object)`` on a temporary binary file, then rename onto ``target``."""
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        writer(fh)
+    return Path(target)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if np.isfinite(f) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    return obj
+
+
+def write_json_atomic(target: str | os.PathLike[str], data: dict) -> Path:
+    """Write ``data`` as indented JSON (non-finite floats become null) atomically."""
+    return write_text_atomic(target, json.dumps(_jsonable(data), indent=2) + "\n")
+
+
+def write_npz_atomic(target: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> Path:
+    """Write arrays to an uncompressed ``.npz`` atomically (deterministic bytes)."""
+    return write_with_atomic(target, lambda fh: np.savez(fh, **arrays))
+
+
+CSV_UNITS: dict[str, tuple[str, list[str]]] = {
+    "t": ("s", [""]),
+    "path_param": ("-", [""]),
+    "q": ("m|m|rad|rad|m|rad", ["x", "y", "theta", "q1", "q2", "q3"]),
+    "z": ("rad/s|rad/s|rad/s|m/s|rad/s", ["omega_R", "omega_L", "q1dot", "q2dot", "q3dot"]),
+    "z_ref": ("rad/s|rad/s|rad/s|m/s|rad/s", ["omega_R", "omega_L", "q1dot", "q2dot", "q3dot"]),
+    "controls": ("N m|N m|N m|N|N m", ["tau_R", "tau_L", "tau_1", "f_2", "tau_3"]),
+    "d": ("m", ["1", "2", "3"]),
+    "d_des": ("m", ["1", "2", "3"]),
+    "p": ("m", ["x", "y", "z"]),
+    "r": ("m", ["x", "y", "z"]),
+    "curvature": ("1/m", [""]),
+    "torsion": ("1/m", [""]),
+}
+
+
+def write_trajectory_csv(target: str | os.PathLike[str], traj: dict[str, np.ndarray]) -> Path:
+    """The trajectory as CSV: one flattened column per component, units in a ``#`` line."""
+    names: list[str] = []
+    units: list[str] = []
+    cols: list[np.ndarray] = []
+    for key, (unit, comps) in CSV_UNITS.items():
+        if key not in traj:
+            continue
+        arr = np.asarray(traj[key], dtype=float)
+        arr2 = arr.reshape(arr.shape[0], -1)
+        unit_list = unit.split("|")
+        for j in range(arr2.shape[1]):
+            comp = comps[j] if j < len(comps) else str(j + 1)
+            names.append(f"{key}_{comp}" if comp else key)
+            units.append(unit_list[j] if len(unit_list) > 1 else unit_list[0])
+            cols.append(arr2[:, j])
+    data = np.column_stack(cols) if cols else np.zeros((0, 0))
+
+    def writer(fh: IO[bytes]) -> None:
+        fh.write(("# units: " + ",".join(units) + "\n").encode())
+        np.savetxt(fh, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+
+    return write_with_atomic(target, writer)

@@ -1,0 +1,82 @@
+"""Headline numbers of a run (design.md, summary.json)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _max_norm(x: np.ndarray) -> float:
+    return float(np.max(np.linalg.norm(x, axis=-1))) if len(x) else float("nan")
+
+
+def knot_control_jump(
+    t: np.ndarray, controls: np.ndarray, knot_times: Sequence[float], delta_samples: int = 2
+) -> list[float]:
+    """Per knot ``max_i |u_i(t_k + delta) - u_i(t_k - delta)|``, delta = ``delta_samples`` samples.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+    controls : numpy.ndarray, shape (N, n_z)
+    knot_times
+        Knot crossing times; knots outside the saved range give NaN.
+    """
+    jumps = []
+    for tk in knot_times:
+        i = int(np.searchsorted(t, tk))
+        lo, hi = i - delta_samples, i + delta_samples
+        if lo < 0 or hi >= len(t):
+            jumps.append(float("nan"))
+            continue
+        jumps.append(float(np.max(np.abs(controls[hi] - controls[lo]))))
+    return jumps
+
+
+def lyapunov_residual(
+    t: np.ndarray, vdot: np.ndarray, target: np.ndarray, t_min: float = 0.01
+) -> dict[str, float]:
+    """Median and max of ``|Vdot + e_z^T K_d e_z| / (e_z^T K_d e_z)`` for ``t >= t_min`` (eq. 31).
+
+    Samples where ``e_z`` vanishes exactly (no information) are skipped.
+    """
+    sel = (t >= t_min) & (np.abs(target) > 0)
+    if not sel.any():
+        return {"median": float("nan"), "max": float("nan"), "samples": 0}
+    rel = np.abs(vdot[sel] - target[sel]) / np.abs(target[sel])
+    return {"median": float(np.median(rel)), "max": float(np.max(rel)), "samples": int(sel.sum())}
+
+
+def run_metrics(
+    traj: dict[str, np.ndarray], knot_times: Sequence[float], approach_time: float
+) -> dict[str, object]:
+    """The metrics of design.md's ``summary.json`` from a trajectory.
+
+    Parameters
+    ----------
+    traj
+        Arrays from :func:`pathfollow.sim.outputs.evaluate_outputs`.
+    knot_times
+        Knot crossing times.
+    approach_time
+        Duration of the approach; "after the approach" means ``t >= approach_time + 1``.
+    """
+    t = traj["t"]
+    err = traj["d"] - traj["d_des"]
+    after = t >= approach_time + 1.0
+    late = t >= 1.0
+    u = traj["controls"]
+    return {
+        "max_path_error": _max_norm(err),
+        "max_path_error_after_approach": _max_norm(err[after]),
+        "final_path_error": float(np.linalg.norm(err[-1])) if len(t) else float("nan"),
+        "max_velocity_error_after_1s": _max_norm((traj["z"] - traj["z_ref"])[late]),
+        "max_abs_control": np.max(np.abs(u), axis=0).tolist() if len(t) else [],
+        "max_abs_control_after_1s": np.max(np.abs(u[late]), axis=0).tolist() if late.any() else [],
+        "knot_times": [float(x) for x in knot_times],
+        "knot_control_jump": knot_control_jump(t, u, knot_times),
+        "lyapunov_residual": lyapunov_residual(t, traj["lyapunov_vdot"], traj["lyapunov_target"]),
+        "min_lambda_Q": float(np.min(traj["lambda_min_Q"])) if len(t) else float("nan"),
+        "min_sigma_L": float(np.min(traj["sigma_min_L"])) if len(t) else float("nan"),
+    }

@@ -1,0 +1,110 @@
+"""Everything a run shows, evaluated along the saved states of a closed-loop simulation."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pathfollow.control.controller import PathFollowingController
+from pathfollow.robot import G_f, reduced_dynamics
+from pathfollow.sim.closed_loop import RawSolution, split_state
+
+
+def lyapunov_terms(
+    controller: PathFollowingController,
+    q: jax.Array,
+    z: jax.Array,
+    tau: jax.Array,
+    z_ref: jax.Array,
+    zdot_ref: jax.Array,
+) -> tuple[jax.Array, jax.Array]:
+    """``Vdot`` of ``V = 1/2 e_z^T Q* e_z`` (eq. 30) and the target ``-e_z^T K_d e_z`` (eq. 31).
+
+    ``Q* edot_z`` is taken from the plant's equation of motion (eq. 14),
+    ``B* u - C* z - D* - Q* zdot_ref``, and ``Qdot*`` by ``jax.jvp`` along
+    ``qdot = G_f z``: neither uses the identity being checked.
+
+    Returns
+    -------
+    vdot, target : jax.Array, shape ()
+    """
+    model = controller.model
+
+    def q_star(qq: jax.Array) -> jax.Array:
+        return reduced_dynamics(model, qq, z).Q
+
+    Q, qdot_star = jax.jvp(q_star, (q,), (G_f(model, q) @ z,))
+    dyn = reduced_dynamics(model, q, z)
+    e_z = z - z_ref
+    q_ezdot = dyn.B @ tau - dyn.C @ z - dyn.D - Q @ zdot_ref
+    vdot = e_z @ q_ezdot + 0.5 * e_z @ qdot_star @ e_z
+    return vdot, -e_z @ (controller.gains.Kd * e_z)
+
+
+@eqx.filter_jit
+def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array, taus, zrds):
+    def one(t, y, tau_given, zrd_given):
+        q, z, u = split_state(controller, y)
+        if zrd_given is None:
+            out = controller.control(t, q, z, u)
+        else:
+            out = controller.control(t, q, z, u, zdot_ref=zrd_given)
+        tau = out.u if tau_given is None else tau_given
+        vdot, target = lyapunov_terms(controller, q, z, tau, out.z_ref, out.zdot_ref)
+        Q = out.dyn[0]
+        return {
+            "controls": tau,
+            "z_ref": out.z_ref,
+            "zdot_ref": out.zdot_ref,
+            "d": out.proj.d,
+            "d_des": out.d_des,
+            "p": out.proj.p,
+            "r": out.proj.r,
+            "S": out.proj.frame.S,
+            "rates": out.proj.frame.rates,
+            "lyapunov_vdot": vdot,
+            "lyapunov_target": target,
+            "lambda_min_Q": jnp.linalg.eigvalsh(Q)[0],
+            "sigma_min_L": jnp.linalg.svd(out.proj.L, compute_uv=False)[-1],
+        }
+
+    return jax.vmap(
+        one, in_axes=(0, 0, 0 if taus is not None else None, 0 if zrds is not None else None)
+    )(ts, ys, taus, zrds)
+
+
+def evaluate_outputs(
+    controller: PathFollowingController, raw: RawSolution
+) -> dict[str, np.ndarray]:
+    """All trajectory arrays of design.md's contract for the finite part of ``raw``.
+
+    Returns
+    -------
+    dict
+        ``t (N)``, ``q (N,n_q)``, ``z (N,n_z)``, ``path_param (N)``, ``controls``, ``z_ref``,
+        ``zdot_ref`` (N,n_z), ``d``, ``d_des``, ``p``, ``r`` (N,3), ``S`` (N,3,3),
+        ``curvature``, ``torsion`` (N; Bishop: k1, k2), ``lyapunov_vdot``,
+        ``lyapunov_target``, ``lambda_min_Q``, ``sigma_min_L`` (N).
+    """
+    finite = np.all(np.isfinite(raw.ys), axis=1)
+    n = int(np.argmin(finite)) if not finite.all() else finite.size
+    ts, ys = raw.ts[:n], raw.ys[:n]
+    taus = None if raw.controls is None else jnp.asarray(raw.controls[:n])
+    zrds = None if raw.zdot_ref is None else jnp.asarray(raw.zdot_ref[:n])
+    out = {
+        k: np.asarray(v)
+        for k, v in _evaluate(controller, jnp.asarray(ts), jnp.asarray(ys), taus, zrds).items()
+    }
+    n_q, n_z = controller.model.n_q, controller.model.n_z
+    rates = out.pop("rates")
+    return {
+        "t": ts,
+        "q": ys[:, :n_q],
+        "z": ys[:, n_q : n_q + n_z],
+        "path_param": ys[:, n_q + n_z],
+        **out,
+        "curvature": rates[:, 0],
+        "torsion": rates[:, 1],
+    }

@@ -1,0 +1,1 @@
+"""Figures and animations of paths and closed-loop runs."""

@@ -1,0 +1,980 @@
+"""Figures of one closed-loop run: the equivalents of the paper's Fig. 5-11 and 13-15.
+
+Every ``plot_*`` function takes a trajectory mapping with the arrays of design.md's
+``trajectory.npz`` and returns a :class:`matplotlib.figure.Figure`; :func:`write_run_figures`
+draws them all and saves each one atomically, so a reader (or a re-run interrupted half
+way) never sees a truncated PNG.
+
+Figures are built on :class:`~matplotlib.figure.Figure` directly, not through pyplot: no
+global figure registry (nothing to close, nothing leaks across calls) and no GUI backend
+is ever selected, whatever backend the caller's process uses.
+
+Trajectory arrays (N samples)::
+
+    t (N), q (N,6), z (N,5), controls (N,5), z_ref (N,5), d (N,3), d_des (N,3),
+    path_param (N), p (N,3), r (N,3), S (N,3,3) (columns T, N, B), curvature (N),
+    torsion (N) (for a Bishop frame: k1, k2).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+__all__ = [
+    "RUN_FIGURE_NAMES",
+    "load_trajectory",
+    "plot_controls",
+    "plot_controls_knots",
+    "plot_curvature_torsion",
+    "plot_errors",
+    "plot_frames",
+    "plot_path_3d",
+    "plot_reference",
+    "save_figure",
+    "write_run_figures",
+]
+
+RUN_FIGURE_NAMES: tuple[str, ...] = (
+    "path-3d.png",
+    "frames.png",
+    "curvature-torsion.png",
+    "reference.png",
+    "errors.png",
+    "controls.png",
+    "controls-knots.png",
+)
+
+# The paper's component indexes 1-5 with the reference robot's names.
+Z_NAMES: tuple[str, ...] = (r"\omega_R", r"\omega_L", r"\dot q_1", r"\dot q_2", r"\dot q_3")
+Z_UNITS: tuple[str, ...] = ("rad/s", "rad/s", "rad/s", "m/s", "rad/s")
+U_NAMES: tuple[str, ...] = (r"\tau_R", r"\tau_L", r"\tau_1", r"f_2", r"\tau_3")
+U_UNITS: tuple[str, ...] = ("N·m", "N·m", "N·m", "N", "N·m")
+# One colour per component index, the same in every figure.
+COLORS: tuple[str, ...] = ("C0", "C1", "C2", "C3", "C4")
+FRAME_COLORS: tuple[str, ...] = ("tab:red", "tab:green", "tab:blue")
+
+DEFAULT_DPI = 130
+_KNOT_STYLE: dict[str, Any] = {"color": "0.45", "ls": "--", "lw": 0.8, "zorder": 0}
+_APPROACH_STYLE: dict[str, Any] = {"color": "k", "ls": ":", "lw": 1.0, "zorder": 0}
+# Below this |value| the log plots stop: double-precision noise, not a signal.
+_LOG_FLOOR = 1e-16
+
+_REQUIRED: dict[str, tuple[int, ...]] = {
+    "t": (),
+    "q": (6,),
+    "z": (5,),
+    "controls": (5,),
+    "z_ref": (5,),
+    "d": (3,),
+    "d_des": (3,),
+    "path_param": (),
+    "p": (3,),
+    "r": (3,),
+    "S": (3, 3),
+    "curvature": (),
+    "torsion": (),
+}
+
+
+# --------------------------------------------------------------------------- input
+
+
+def load_trajectory(traj: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """Check and convert a trajectory mapping to float arrays.
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        The arrays of ``trajectory.npz`` (a dict or an open ``np.load`` file). Extra keys
+        are kept as they are.
+
+    Returns
+    -------
+    dict[str, numpy.ndarray]
+        The required arrays as float64, all with the same first dimension N >= 1.
+
+    Raises
+    ------
+    ValueError
+        When an array is missing or has the wrong shape.
+    """
+    out: dict[str, np.ndarray] = {}
+    missing = [k for k in _REQUIRED if k not in traj]
+    if missing:
+        raise ValueError(f"trajectory is missing arrays: {', '.join(missing)}")
+    n = int(np.asarray(traj["t"]).shape[0]) if np.ndim(traj["t"]) == 1 else -1
+    if n < 1:
+        raise ValueError("trajectory 't' must be a non-empty 1-D array")
+    for key, tail in _REQUIRED.items():
+        arr = np.asarray(traj[key], dtype=float)
+        if arr.shape != (n, *tail):
+            raise ValueError(f"trajectory '{key}' has shape {arr.shape}, expected {(n, *tail)}")
+        out[key] = arr
+    for key in traj:
+        if key not in out:
+            out[key] = np.asarray(traj[key])
+    return out
+
+
+def _frame_display(frame: str) -> str:
+    return {"frenet": "Frenet", "bishop": "Bishop", "planar": "planar"}.get(frame.lower(), frame)
+
+
+def frame_rate_labels(frame: str) -> tuple[str, str, str, str]:
+    """Names of the two rates a frame stores in ``curvature``/``torsion``.
+
+    Parameters
+    ----------
+    frame : str
+        ``"frenet"``, ``"bishop"`` or ``"planar"`` (anything else is labelled generically).
+
+    Returns
+    -------
+    tuple of str
+        (first rate's title, its symbol, second rate's title, its symbol), symbols in
+        mathtext.
+    """
+    f = frame.lower()
+    if f == "bishop":
+        return ("Bishop rate $k_1$", "$k_1$", "Bishop rate $k_2$", "$k_2$")
+    if f == "planar":
+        return ("Signed curvature", r"$\kappa$", "Torsion (zero in the plane)", r"$\tau$")
+    return ("Curvature", r"$\kappa$", "Torsion", r"$\tau$")
+
+
+# ------------------------------------------------------------------------ helpers
+
+
+def _title(scenario_name: str, what: str) -> str:
+    return f"{scenario_name} — {what}" if scenario_name else what
+
+
+def _knots_in_run(knot_times: Sequence[float], t: np.ndarray) -> list[float]:
+    return [float(tk) for tk in knot_times if t[0] <= tk <= t[-1]]
+
+
+def _mark_times(
+    ax: Axes,
+    t: np.ndarray,
+    knot_times: Sequence[float],
+    approach_duration: float | None,
+) -> None:
+    """Knots as dashed lines, the end of the approach as a dotted one (inside the run)."""
+    for tk in _knots_in_run(knot_times, t):
+        ax.axvline(tk, **_KNOT_STYLE)
+    if approach_duration is not None and t[0] < t[0] + approach_duration <= t[-1]:
+        ax.axvline(t[0] + approach_duration, **_APPROACH_STYLE)
+
+
+def _marker_handles(
+    t: np.ndarray, knot_times: Sequence[float], approach_duration: float | None
+) -> list[Line2D]:
+    """Legend entries for the vertical markers :func:`_mark_times` actually drew."""
+    handles = []
+    if _knots_in_run(knot_times, t):
+        handles.append(Line2D([], [], label="knot", **_KNOT_STYLE))
+    if approach_duration is not None and t[0] < t[0] + approach_duration <= t[-1]:
+        handles.append(Line2D([], [], label="end of approach", **_APPROACH_STYLE))
+    return handles
+
+
+def _show_sparse_samples(fig: Figure, max_points: int = 40) -> None:
+    """Put markers on data lines with few samples: a one- or two-sample partial run
+    would otherwise draw nothing visible."""
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            n = len(line.get_xdata())
+            # Reference lines (axvline) use a blended transform, not the data transform.
+            if 0 < n <= max_points and line.get_transform() == ax.transData:
+                line.set_marker(".")
+
+
+def _interp_linear_ext(x: Any, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp`` continued linearly past the ends (secondary axes ask beyond the data)."""
+    x = np.asarray(x, dtype=float)
+    y = np.interp(x, xp, fp)
+    lo_slope = (fp[1] - fp[0]) / (xp[1] - xp[0])
+    hi_slope = (fp[-1] - fp[-2]) / (xp[-1] - xp[-2])
+    y = np.where(x < xp[0], fp[0] + (x - xp[0]) * lo_slope, y)
+    return np.where(x > xp[-1], fp[-1] + (x - xp[-1]) * hi_slope, y)
+
+
+def _add_u_axis(ax: Axes, t: np.ndarray, u: np.ndarray) -> None:
+    """A top axis reading the path parameter u, where u(t) is strictly increasing."""
+    if t.size < 2 or not (np.all(np.diff(u) > 0) and np.all(np.diff(t) > 0)):
+        return
+    sec = ax.secondary_xaxis(
+        "top",
+        functions=(
+            lambda x: _interp_linear_ext(x, t, u),
+            lambda x: _interp_linear_ext(x, u, t),
+        ),
+    )
+    sec.set_xlabel("path parameter $u$")
+
+
+def _set_3d_box(
+    ax: Any, points: np.ndarray, *, pad: float = 0.05, min_frac: float = 0.2, zoom: float = 1.15
+) -> None:
+    """Limits around ``points`` (M,3) and a box aspect proportional to the data ranges.
+
+    Equal scaling on every axis, except that a nearly flat direction is given at least
+    ``min_frac`` of the largest range so the box is not squashed to a sheet. ``zoom``
+    enlarges the box inside its axes: mplot3d's default leaves wide margins, which a
+    flat scene turns into a band of white above and below.
+    """
+    lo = points.min(axis=0)
+    hi = points.max(axis=0)
+    span = hi - lo
+    big = max(float(span.max()), 1e-3)
+    span = np.maximum(span, min_frac * big)
+    mid = 0.5 * (lo + hi)
+    half = 0.5 * span * (1.0 + 2.0 * pad)
+    ax.set_xlim(mid[0] - half[0], mid[0] + half[0])
+    ax.set_ylim(mid[1] - half[1], mid[1] + half[1])
+    ax.set_zlim(mid[2] - half[2], mid[2] + half[2])
+    ax.set_box_aspect(tuple(half / half.max()), zoom=zoom)
+
+
+def _label_3d(ax: Any) -> None:
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.tick_params(labelsize=8)
+
+
+def _knot_points(
+    tr: dict[str, np.ndarray],
+    knot_times: Sequence[float],
+    knot_params: Sequence[float] | None,
+    path_xyz: np.ndarray | None,
+    path_u: np.ndarray | None,
+) -> np.ndarray:
+    """Positions (K,3) of the knots on the path.
+
+    From the dense path when its parameter values are known (so knots the run never
+    reached still show), else from the frame origin r(t) at the knot times.
+    """
+    if path_xyz is not None and path_u is not None and knot_params is not None:
+        ks = [k for k in knot_params if path_u[0] <= k <= path_u[-1]]
+        if ks:
+            return np.stack([np.interp(ks, path_u, path_xyz[:, j]) for j in range(3)], axis=1)
+    t = tr["t"]
+    ks_t = _knots_in_run(knot_times, t)
+    if not ks_t or t.size < 2:
+        return np.zeros((0, 3))
+    return np.stack([np.interp(ks_t, t, tr["r"][:, j]) for j in range(3)], axis=1)
+
+
+def _robust_limits(
+    t: np.ndarray, y: np.ndarray, skip_s: float, margin: float = 0.08
+) -> tuple[float, float] | None:
+    """y-limits that ignore an initial transient much larger than the rest of the run.
+
+    Returns None (autoscale) unless the samples before ``t0 + skip_s`` exceed the later
+    range by more than 3x — then a plot scaled to them would flatten knot spikes.
+    """
+    late = t >= t[0] + skip_s
+    if late.sum() < 2 or late.all():
+        return None
+    lo, hi = float(np.min(y[late])), float(np.max(y[late]))
+    full_lo, full_hi = float(np.min(y)), float(np.max(y))
+    span = max(hi - lo, 1e-9)
+    if (full_hi - full_lo) <= 3.0 * span:
+        return None
+    return lo - margin * span, hi + margin * span
+
+
+def _clip_note(ax: Axes, t: np.ndarray, y: np.ndarray, names: Sequence[str], unit: str) -> None:
+    """Say in the axes which initial peak the limits cut off, with its value and time."""
+    lo, hi = ax.get_ylim()
+    notes = []
+    for j, name in enumerate(names):
+        col = y[:, j] if y.ndim == 2 else y
+        for i in (int(np.argmax(col)), int(np.argmin(col))):
+            if col[i] > hi or col[i] < lo:
+                notes.append(f"${name}$ = {col[i]:.3g} {unit} at t = {t[i]:.3g} s")
+    if notes:
+        ax.text(
+            0.99,
+            0.03,
+            "off scale: " + "; ".join(notes),
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=7,
+            color="0.25",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.8", "alpha": 0.85},
+        )
+
+
+# ------------------------------------------------------------------------ figures
+
+
+def plot_path_3d(
+    traj: Mapping[str, Any],
+    *,
+    path_xyz: np.ndarray | None = None,
+    knot_times: Sequence[float] = (),
+    knot_params: Sequence[float] | None = None,
+    path_u: np.ndarray | None = None,
+    scenario_name: str = "",
+) -> Figure:
+    """Desired path against the performed end-effector path (the paper's Fig. 5a/10a).
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays (see the module docstring); uses ``t, p, r, q``.
+    path_xyz : numpy.ndarray, shape (M, 3), optional
+        The dense desired path; defaults to the frame origins ``r`` of the run.
+    knot_times, knot_params : sequence of float
+        Times and parameter values at which the path crosses an interior knot.
+    path_u : numpy.ndarray, shape (M,), optional
+        Parameter values of ``path_xyz``; lets knots outside a partial run be drawn.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    path = tr["r"] if path_xyz is None else np.asarray(path_xyz, dtype=float)
+    p, q = tr["p"], tr["q"]
+    fig = Figure(figsize=(9.0, 6.5), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*path.T, color="tab:blue", lw=1.6, label="desired path")
+    ax.plot(*p.T, color="tab:red", ls="--", lw=1.3, label="performed path (end effector)")
+    # The platform's track on the floor shows how the base moves beneath the arm.
+    ax.plot(q[:, 0], q[:, 1], np.zeros(len(q)), color="0.6", lw=0.8, label="platform (x, y)")
+    ax.scatter(*path[0], color="tab:blue", marker="o", s=40, depthshade=False, label="path start")
+    ax.scatter(
+        *p[0], color="tab:red", marker="^", s=50, depthshade=False, label="end effector at $t_0$"
+    )
+    ax.scatter(
+        *p[-1], color="k", marker="s", s=40, depthshade=False, label="end effector at $t_{end}$"
+    )
+    kp = _knot_points(tr, knot_times, knot_params, path_xyz, path_u)
+    if len(kp):
+        ax.scatter(
+            *kp.T,
+            facecolor="none",
+            edgecolor="k",
+            marker="o",
+            s=60,
+            lw=1.2,
+            depthshade=False,
+            label="knots",
+        )
+    floor = np.column_stack([q[:, 0], q[:, 1], np.zeros(len(q))])
+    _set_3d_box(ax, np.concatenate([path, p, floor]))
+    _label_3d(ax)
+    ax.view_init(elev=28, azim=-58)
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    ax.set_title(_title(scenario_name, "desired and performed path"))
+    return fig
+
+
+def plot_frames(
+    traj: Mapping[str, Any],
+    *,
+    path_xyz: np.ndarray | None = None,
+    frame: str = "frenet",
+    stations: int = 25,
+    scenario_name: str = "",
+) -> Figure:
+    """The moving frame (T, N, B) drawn at stations along the path (Fig. 5b/10b).
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``r`` and ``S`` (columns T, N, B).
+    path_xyz : numpy.ndarray, shape (M, 3), optional
+        The dense desired path drawn underneath; defaults to ``r``.
+    frame : str
+        Frame name, for the legend and title.
+    stations : int
+        Number of frames drawn, evenly spaced in arc length of the visited path.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    r, S = tr["r"], tr["S"]
+    path = r if path_xyz is None else np.asarray(path_xyz, dtype=float)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(r, axis=0), axis=1))])
+    if s[-1] > 0:
+        idx = np.searchsorted(s, np.linspace(0.0, s[-1], max(stations, 2)))
+        idx = np.unique(np.clip(idx, 0, len(r) - 1))
+    else:
+        idx = np.array([0])
+    span = np.ptp(np.concatenate([path, r]), axis=0).max()
+    length = 0.07 * max(float(span), 1e-3)
+
+    fig = Figure(figsize=(9.0, 6.5), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*path.T, color="0.55", lw=1.2)
+    names = ("T", "N", "B") if frame.lower() != "bishop" else ("T", "$M_1$", "$M_2$")
+    for j, color in enumerate(FRAME_COLORS):
+        vec = S[idx, :, j]
+        ax.quiver(
+            *r[idx].T,
+            *vec.T,
+            length=length,
+            normalize=True,
+            color=color,
+            lw=1.4,
+            arrow_length_ratio=0.3,
+        )
+    handles = [Line2D([], [], color="0.55", lw=1.2, label="desired path")] + [
+        Line2D([], [], color=c, lw=2, label=n) for c, n in zip(FRAME_COLORS, names, strict=True)
+    ]
+    ax.legend(handles=handles, loc="upper left", fontsize=9)
+    _set_3d_box(ax, np.concatenate([path, r, r[idx] + length, r[idx] - length]))
+    _label_3d(ax)
+    ax.view_init(elev=28, azim=-58)
+    ax.set_title(
+        _title(scenario_name, f"{_frame_display(frame)} frame along the path ({len(idx)} stations)")
+    )
+    return fig
+
+
+def plot_curvature_torsion(
+    traj: Mapping[str, Any],
+    *,
+    knot_times: Sequence[float] = (),
+    frame: str = "frenet",
+    scenario_name: str = "",
+) -> Figure:
+    """Curvature and torsion (or the Bishop rates) against time (Fig. 8/11).
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``t, path_param, curvature, torsion``.
+    knot_times : sequence of float
+        Drawn as dashed vertical lines.
+    frame : str
+        ``"frenet"``, ``"bishop"`` or ``"planar"``: names the two rates.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    t = tr["t"]
+    title_a, sym_a, title_b, sym_b = frame_rate_labels(frame)
+    fig = Figure(figsize=(9.0, 6.0), layout="constrained")
+    ax_a, ax_b = fig.subplots(2, 1, sharex=True)
+    for ax, key, ttl, sym, color, tag in (
+        (ax_a, "curvature", title_a, sym_a, "tab:blue", "(a)"),
+        (ax_b, "torsion", title_b, sym_b, "tab:red", "(b)"),
+    ):
+        ax.plot(t, tr[key], color=color, lw=1.2, label=sym)
+        _mark_times(ax, t, knot_times, None)
+        ax.set_ylabel(f"{sym} [1/m]")
+        ax.set_title(f"{tag} {ttl}", loc="left", fontsize=10)
+        ax.grid(alpha=0.3)
+    ax_a.legend(
+        handles=[*ax_a.get_lines()[:1], *_marker_handles(t, knot_times, None)],
+        loc="best",
+        fontsize=8,
+    )
+    _add_u_axis(ax_a, t, tr["path_param"])
+    ax_b.set_xlabel("time $t$ [s]")
+    if t.size > 1:
+        ax_b.set_xlim(t[0], t[-1])
+    fig.suptitle(
+        _title(
+            scenario_name, f"geometric parameters along the path ({_frame_display(frame)} frame)"
+        )
+    )
+    _show_sparse_samples(fig)
+    return fig
+
+
+def plot_reference(
+    traj: Mapping[str, Any],
+    *,
+    knot_times: Sequence[float] = (),
+    approach_duration: float | None = None,
+    scenario_name: str = "",
+) -> Figure:
+    """Reference signals: desired offset ``d_d`` and reference velocities ``z_ref`` (Fig. 6/13).
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``t, path_param, d_des, z_ref``.
+    knot_times : sequence of float
+        Drawn as dashed vertical lines.
+    approach_duration : float, optional
+        Length of the approach from ``t[0]``; its end is drawn as a dotted line.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    t, dd, zr = tr["t"], tr["d_des"], tr["z_ref"]
+    fig = Figure(figsize=(9.0, 8.5), layout="constrained")
+    ax_d, ax_w, ax_j = fig.subplots(3, 1, sharex=True)
+    for j in range(3):
+        ax_d.plot(t, dd[:, j], color=COLORS[j], lw=1.3, label=f"$d_{{d,{j + 1}}}$")
+    ax_d.set_ylabel("$d_d$ [m]")
+    ax_d.set_title("(a) desired position with respect to the path, $d_d$", loc="left", fontsize=10)
+    for j in (0, 1):
+        ax_w.plot(t, zr[:, j], color=COLORS[j], lw=1.3, label=f"$z_{{ref,{j + 1}}} = {Z_NAMES[j]}$")
+    ax_w.set_ylabel(r"$z_{ref,1..2}$ [rad/s]")
+    ax_w.set_title(
+        "(b) reference velocities $z_{ref}$ (kinematic law, eq. 26): wheels",
+        loc="left",
+        fontsize=10,
+    )
+    for j in (2, 3, 4):
+        ax_j.plot(
+            t,
+            zr[:, j],
+            color=COLORS[j],
+            lw=1.3,
+            label=f"$z_{{ref,{j + 1}}} = {Z_NAMES[j]}$ [{Z_UNITS[j]}]",
+        )
+    ax_j.set_ylabel(r"$z_{ref,3..5}$ [rad/s; m/s]")
+    ax_j.set_title("(c) reference velocities $z_{ref}$: arm joints", loc="left", fontsize=10)
+    markers = _marker_handles(t, knot_times, approach_duration)
+    for ax in (ax_d, ax_w, ax_j):
+        _mark_times(ax, t, knot_times, approach_duration)
+        ax.grid(alpha=0.3)
+        lines = [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+        ax.legend(
+            handles=lines + (markers if ax is ax_d else []),
+            fontsize=8,
+            loc="center left",
+            bbox_to_anchor=(1.01, 0.5),
+        )
+    _add_u_axis(ax_d, t, tr["path_param"])
+    ax_j.set_xlabel("time $t$ [s]")
+    if t.size > 1:
+        ax_j.set_xlim(t[0], t[-1])
+    fig.suptitle(_title(scenario_name, "reference signals"))
+    _show_sparse_samples(fig)
+    return fig
+
+
+def _log_abs(ax: Axes, t: np.ndarray, e: np.ndarray, labels: Sequence[str]) -> None:
+    """|e| on a log scale, clipped at the float64 noise floor so zeros do not vanish."""
+    for j in range(e.shape[1]):
+        ax.semilogy(
+            t, np.maximum(np.abs(e[:, j]), _LOG_FLOOR), color=COLORS[j], lw=0.9, label=labels[j]
+        )
+    top = max(float(np.abs(e).max()), 10 * _LOG_FLOOR)
+    ax.set_ylim(max(_LOG_FLOOR, float(np.maximum(np.abs(e), _LOG_FLOOR).min()) / 3), top * 3)
+    ax.grid(alpha=0.3, which="major")
+
+
+def plot_errors(
+    traj: Mapping[str, Any],
+    *,
+    knot_times: Sequence[float] = (),
+    approach_duration: float | None = None,
+    zoom_s: float = 1.0,
+    scenario_name: str = "",
+) -> Figure:
+    """Path-following errors ``e_d = d_d - d`` and velocity errors ``e_z = z - z_ref`` (Fig. 7/14).
+
+    Left column: ``|e|`` on a log scale over the whole run (they span ~1 m down to ~1e-10);
+    right column: the signed errors on a linear scale over the first ``zoom_s`` seconds.
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``t, d, d_des, z, z_ref``.
+    knot_times : sequence of float
+        Drawn as dashed vertical lines.
+    approach_duration : float, optional
+        End of the approach, drawn as a dotted line.
+    zoom_s : float
+        Length of the linear zoom from ``t[0]``.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    t = tr["t"]
+    e_d = tr["d_des"] - tr["d"]
+    e_z = tr["z"] - tr["z_ref"]
+    zoom = t <= t[0] + zoom_s
+    lab_d = [f"$e_{{d,{j + 1}}}$" for j in range(3)]
+    lab_z = [f"$e_{{z,{j + 1}}}$ (${Z_NAMES[j]}$)" for j in range(5)]
+
+    fig = Figure(figsize=(11.0, 7.5), layout="constrained")
+    axs = fig.subplots(2, 2, gridspec_kw={"width_ratios": [2.2, 1.0]})
+    rows = (
+        (e_d, lab_d, "path-following errors $e_d = d_d - d$", "m", "m"),
+        (
+            e_z,
+            lab_z,
+            "velocity errors $e_z = z - z_{ref}$",
+            "rad/s; m/s for $e_{z,4}$",
+            "rad/s; m/s",
+        ),
+    )
+    for row, (e, labels, name, unit, unit_short) in enumerate(rows):
+        ax_log, ax_lin = axs[row]
+        tag = "(a)" if row == 0 else "(b)"
+        _log_abs(ax_log, t, e, labels)
+        _mark_times(ax_log, t, knot_times, approach_duration)
+        ax_log.set_ylabel(f"$|e|$ [{unit}]")
+        ax_log.set_title(f"{tag} {name}, whole run (log scale)", loc="left", fontsize=10)
+        if t.size > 1:
+            ax_log.set_xlim(t[0], t[-1])
+        for j in range(e.shape[1]):
+            ax_lin.plot(t[zoom], e[zoom, j], color=COLORS[j], lw=1.1, label=labels[j])
+        # Right-aligned: a scientific-notation offset text sits at the top left.
+        ax_lin.set_title(f"first {zoom_s:g} s (linear)", loc="right", fontsize=10)
+        ax_lin.set_ylabel(f"$e$ [{unit_short}]")
+        ax_lin.grid(alpha=0.3)
+        ax_lin.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+        ax_lin.legend(fontsize=8, loc="best", ncols=1)
+    axs[0, 0].legend(
+        handles=[*axs[0, 0].get_lines()[:3], *_marker_handles(t, knot_times, approach_duration)],
+        fontsize=8,
+        loc="upper right",
+        ncols=2,
+    )
+    axs[1, 1].set_xlabel("time $t$ [s]")
+    axs[1, 0].set_xlabel("time $t$ [s]")
+    fig.suptitle(_title(scenario_name, "control errors"))
+    _show_sparse_samples(fig)
+    return fig
+
+
+def plot_controls(
+    traj: Mapping[str, Any],
+    *,
+    knot_times: Sequence[float] = (),
+    approach_duration: float | None = None,
+    skip_s: float = 1.0,
+    scenario_name: str = "",
+) -> Figure:
+    """Control signals (eq. 27): torques in one panel, the prismatic force in another (Fig. 9a/15).
+
+    When the initial transient is several times larger than anything after ``skip_s``, the
+    y-limits follow the rest of the run (so knot spikes stay readable) and the clipped
+    peak is written in the panel.
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``t, controls``.
+    knot_times : sequence of float
+        Drawn as dashed vertical lines.
+    approach_duration : float, optional
+        End of the approach, drawn as a dotted line.
+    skip_s : float
+        Length of the initial transient ignored when scaling.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    t, u = tr["t"], tr["controls"]
+    torque_idx = (0, 1, 2, 4)
+    fig = Figure(figsize=(10.0, 7.0), layout="constrained")
+    ax_t, ax_f = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [1.4, 1.0]})
+    for j in torque_idx:
+        ax_t.plot(t, u[:, j], color=COLORS[j], lw=1.0, label=f"$u_{j + 1} = {U_NAMES[j]}$")
+    ax_f.plot(t, u[:, 3], color=COLORS[3], lw=1.0, label=f"$u_4 = {U_NAMES[3]}$")
+    ax_t.set_ylabel("torque [N·m]")
+    ax_f.set_ylabel("force [N]")
+    ax_t.set_title("(a) wheels and revolute joints", loc="left", fontsize=10)
+    ax_f.set_title("(b) prismatic joint", loc="left", fontsize=10)
+    markers = _marker_handles(t, knot_times, approach_duration)
+    for ax, cols in ((ax_t, torque_idx), (ax_f, (3,))):
+        _mark_times(ax, t, knot_times, approach_duration)
+        ax.grid(alpha=0.3)
+        lim = _robust_limits(t, u[:, list(cols)], skip_s)
+        if lim is not None:
+            ax.set_ylim(*lim)
+            _clip_note(
+                ax, t, u[:, list(cols)], [U_NAMES[j] for j in cols], "N" if cols == (3,) else "N·m"
+            )
+        lines = [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+        ax.legend(
+            handles=lines + markers, fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5)
+        )
+    ax_f.set_xlabel("time $t$ [s]")
+    if t.size > 1:
+        ax_f.set_xlim(t[0], t[-1])
+    fig.suptitle(_title(scenario_name, "control signals $u$"))
+    _show_sparse_samples(fig)
+    return fig
+
+
+def plot_controls_knots(
+    traj: Mapping[str, Any],
+    *,
+    knot_times: Sequence[float] = (),
+    knot_params: Sequence[float] | None = None,
+    window_s: float = 0.3,
+    max_cols: int = 4,
+    scenario_name: str = "",
+) -> Figure:
+    """Zooms of every control around each knot, so a jump there is visible (Fig. 9b).
+
+    One column per knot (wrapping after ``max_cols``), each with the torques above and the
+    prismatic force below, over ``t_k ± window_s`` clipped to the run.
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``t, controls``.
+    knot_times : sequence of float
+        Knot crossing times; a knot outside the run gets an empty, labelled cell.
+    knot_params : sequence of float, optional
+        The knots' u values, shown in the cell titles.
+    window_s : float
+        Half-width of each zoom.
+    max_cols : int
+        Cells per row.
+    scenario_name : str
+        Put in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tr = load_trajectory(traj)
+    t, u = tr["t"], tr["controls"]
+    knots = [float(k) for k in knot_times]
+    n = max(len(knots), 1)
+    ncols = min(n, max_cols)
+    nrows = -(-n // ncols)
+    fig = Figure(figsize=(3.1 * ncols + 1.6, 4.2 * nrows + 0.6), layout="constrained")
+    if not knots:
+        fig.set_size_inches(6.0, 2.5)
+        ax = fig.add_subplot()
+        ax.text(0.5, 0.5, "the path has no interior knots", ha="center", va="center")
+        ax.set_axis_off()
+        fig.suptitle(_title(scenario_name, "controls at the knots"))
+        return fig
+    grid = fig.add_gridspec(nrows, ncols)
+    torque_idx = (0, 1, 2, 4)
+    for k, tk in enumerate(knots):
+        cell = grid[k // ncols, k % ncols].subgridspec(2, 1, height_ratios=[1.4, 1.0], hspace=0.0)
+        ax_t = fig.add_subplot(cell[0])
+        ax_f = fig.add_subplot(cell[1], sharex=ax_t)
+        u_txt = (
+            f", u = {knot_params[k]:g}" if knot_params is not None and k < len(knot_params) else ""
+        )
+        ax_t.set_title(f"knot {k + 1}: t = {tk:.3g} s{u_txt}", fontsize=9)
+        lo, hi = tk - window_s, tk + window_s
+        sel = (t >= lo) & (t <= hi)
+        for ax in (ax_t, ax_f):
+            ax.axvline(tk, **_KNOT_STYLE)
+            # Shade the part of the window the run does not cover (a knot near its edge).
+            if t[0] > lo:
+                ax.axvspan(lo, min(t[0], hi), color="0.9", lw=0, zorder=-1)
+            if t[-1] < hi:
+                ax.axvspan(max(t[-1], lo), hi, color="0.9", lw=0, zorder=-1)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
+        ax_t.set_xlim(lo, hi)
+        if not sel.any():
+            for ax in (ax_t, ax_f):
+                ax.text(
+                    0.5,
+                    0.5,
+                    "outside the run",
+                    ha="center",
+                    va="center",
+                    transform=ax.transAxes,
+                    color="0.4",
+                )
+                ax.set_yticks([])
+        else:
+            for j in torque_idx:
+                ax_t.plot(t[sel], u[sel, j], color=COLORS[j], lw=1.1)
+            ax_f.plot(t[sel], u[sel, 3], color=COLORS[3], lw=1.1)
+            for ax in (ax_t, ax_f):
+                # Absolute values read better than an offset when comparing two sides.
+                ax.yaxis.get_major_formatter().set_useOffset(False)
+        ax_t.tick_params(labelbottom=False)
+        ax_f.set_xlabel("t [s]", fontsize=8)
+        if k % ncols == 0:
+            ax_t.set_ylabel("torque [N·m]", fontsize=8)
+            ax_f.set_ylabel("force [N]", fontsize=8)
+    handles = [
+        Line2D([], [], color=COLORS[j], lw=1.5, label=f"$u_{j + 1} = {U_NAMES[j]}$")
+        for j in range(5)
+    ] + [Line2D([], [], label="knot", **_KNOT_STYLE)]
+    fig.legend(handles=handles, loc="outside right center", fontsize=8)
+    fig.suptitle(_title(scenario_name, f"controls around the knots (±{window_s:g} s)"))
+    _show_sparse_samples(fig)
+    return fig
+
+
+# ------------------------------------------------------------------------- saving
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float = DEFAULT_DPI) -> Path:
+    """Save a figure atomically: to a temporary file in the same directory, then rename.
+
+    The destination is replaced only once the new file is complete; on any error the
+    temporary file is removed and an existing destination is left untouched. The figure
+    is cleared afterwards to free its memory.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : path-like
+        Destination; its suffix selects the format (``.png`` by default).
+    dpi : float
+        Resolution.
+
+    Returns
+    -------
+    pathlib.Path
+        The destination.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            # "tight" trims the white margins mplot3d leaves and takes back in the 3D
+            # axis labels that a zoomed box pushes past the figure's edge.
+            fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
+            fh.flush()
+            os.fsync(fh.fileno())
+        # mkstemp makes the file private (0600); results are meant to be shared.
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    finally:
+        fig.clear()
+    return path
+
+
+def write_run_figures(
+    traj: Mapping[str, Any],
+    out_dir: str | os.PathLike[str],
+    *,
+    knot_times: Sequence[float],
+    knot_params: Sequence[float] | None = None,
+    approach_duration: float | None = None,
+    scenario_name: str = "",
+    frame: str = "frenet",
+    path_xyz: np.ndarray | None = None,
+    path_u: np.ndarray | None = None,
+    params: Any = None,
+    snapshots: bool = True,
+    dpi: float = DEFAULT_DPI,
+) -> list[Path]:
+    """Write every figure of one run into ``out_dir``.
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        The arrays of ``trajectory.npz`` (see the module docstring). A partial run (shorter
+        than the path) is fine.
+    out_dir : path-like
+        Created if missing.
+    knot_times : sequence of float
+        Times at which the path crosses an interior knot.
+    knot_params : sequence of float, optional
+        The knots' parameter values u.
+    approach_duration : float, optional
+        Length of the approach phase of ``d_d``.
+    scenario_name : str
+        Shown in every title.
+    frame : str
+        ``"frenet"``, ``"bishop"`` or ``"planar"``: names ``curvature``/``torsion``.
+    path_xyz : numpy.ndarray, shape (M, 3), optional
+        The dense desired path; defaults to the run's frame origins ``r``.
+    path_u : numpy.ndarray, shape (M,), optional
+        Parameter values of ``path_xyz`` (knots beyond a partial run still get marked).
+    params : dataclass, mapping or None
+        Robot parameters for ``robot-snapshots.png`` (see
+        :class:`pathfollow.viz.animation.RobotShape`); None means the reference robot.
+    snapshots : bool
+        Also write ``robot-snapshots.png`` (the robot at five instants).
+    dpi : float
+        Resolution of every PNG.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in the order of :data:`RUN_FIGURE_NAMES` (then the snapshot).
+    """
+    tr = load_trajectory(traj)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    knots = list(knot_times)
+    xyz = None if path_xyz is None else np.asarray(path_xyz, dtype=float)
+    common = {"scenario_name": scenario_name}
+    builders = {
+        "path-3d.png": lambda: plot_path_3d(
+            tr, path_xyz=xyz, knot_times=knots, knot_params=knot_params, path_u=path_u, **common
+        ),
+        "frames.png": lambda: plot_frames(tr, path_xyz=xyz, frame=frame, **common),
+        "curvature-torsion.png": lambda: plot_curvature_torsion(
+            tr, knot_times=knots, frame=frame, **common
+        ),
+        "reference.png": lambda: plot_reference(
+            tr, knot_times=knots, approach_duration=approach_duration, **common
+        ),
+        "errors.png": lambda: plot_errors(
+            tr, knot_times=knots, approach_duration=approach_duration, **common
+        ),
+        "controls.png": lambda: plot_controls(
+            tr, knot_times=knots, approach_duration=approach_duration, **common
+        ),
+        "controls-knots.png": lambda: plot_controls_knots(
+            tr, knot_times=knots, knot_params=knot_params, **common
+        ),
+    }
+    written = [save_figure(build(), out / name, dpi=dpi) for name, build in builders.items()]
+    if snapshots:
+        from pathfollow.viz.animation import write_snapshot  # animation imports this module
+
+        written.append(
+            write_snapshot(
+                tr,
+                out / "robot-snapshots.png",
+                params=params,
+                path_xyz=xyz,
+                scenario_name=scenario_name,
+                dpi=dpi,
+            )
+        )
+    return written

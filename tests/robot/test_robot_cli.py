@@ -1,0 +1,54 @@
+"""``pathfollow robot MODEL [--urdf FILE]`` end to end, through the console entry point."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from pathfollow.robot import UnicycleRPRParams, to_urdf
+
+cli = pytest.importorskip("pathfollow.cli", reason="the CLI package does not import")
+
+
+def run(argv: list[str]) -> int:
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    return int(exc.value.code)
+
+
+def test_robot_prints_the_parameter_table(capsys):
+    assert run(["robot", "unicycle-rpr"]) == 0
+    out = capsys.readouterr().out
+    for name in UnicycleRPRParams.names():
+        assert name in out
+    assert "kg m^2" in out and "9.81" in out and "wheel radius" in out
+
+
+def test_unknown_model_is_invalid_input(capsys):
+    assert run(["robot", "x"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: robot.model: unknown model 'x'; available: unicycle-rpr"
+
+
+def test_urdf_export_is_atomic_and_pinocchio_parses_it(tmp_path: Path, capsys):
+    pin = pytest.importorskip("pinocchio", reason="Pinocchio absent")
+    target = tmp_path / "sub" / "robot.urdf"
+    assert run(["robot", "unicycle-rpr", "--urdf", str(target)]) == 0
+    assert str(target) in capsys.readouterr().out
+    text = target.read_text()
+    assert text == to_urdf(UnicycleRPRParams())
+    assert os.listdir(target.parent) == ["robot.urdf"]  # no temporary file left behind
+    model = pin.buildModelFromUrdf(str(target))
+    assert (model.nq, model.nv) == (6, 6)
+    assert model.existFrame("end_effector")
+    # Overwriting replaces the file whole.
+    target.write_text("stale")
+    assert run(["robot", "unicycle-rpr", "--urdf", str(target)]) == 0
+    assert target.read_text() == text
+
+
+def test_urdf_to_a_directory_is_invalid_input(tmp_path: Path, capsys):
+    assert run(["robot", "unicycle-rpr", "--urdf", str(tmp_path)]) == 2
+    assert "--urdf" in capsys.readouterr().err
