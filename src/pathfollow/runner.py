@@ -8,6 +8,8 @@ evaluates every output; ``write_results`` writes design.md's result folder atomi
 
 from __future__ import annotations
 
+import hashlib
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -21,7 +23,7 @@ import numpy as np
 from pathfollow import __version__
 from pathfollow.control.controller import Gains, PathFollowingController
 from pathfollow.control.references import Reference
-from pathfollow.errors import InputError, NumericalError
+from pathfollow.errors import InputError, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
 from pathfollow.robot import end_effector, make_robot, reduced_dynamics
@@ -38,7 +40,7 @@ from pathfollow.sim.outputs import evaluate_outputs
 
 TRAJECTORY_KEYS = (
     "t", "q", "z", "controls", "z_ref", "zdot_ref", "d", "d_des", "path_param", "p", "r", "S",
-    "curvature", "torsion", "lyapunov_vdot", "lyapunov_target",
+    "curvature", "torsion", "lyapunov_vdot", "lyapunov_target", "lyapunov_floor",
 )  # fmt: skip
 
 
@@ -47,7 +49,7 @@ def _vector(value: float | list[float], n: int, field: str) -> np.ndarray:
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))
     if arr.size != n:
-        raise InputError(field, f"needs 1 or {n} values, got {arr.size}")
+        raise InputError(field, f"needs 1 or {n} values, got {arr.size}: {arr.tolist()}")
     return arr
 
 
@@ -81,6 +83,69 @@ class Setup:
     ts_bound: float
 
 
+#: More output samples than this would not fit in memory (about 50 doubles per sample).
+MAX_OUTPUT_SAMPLES = 10_000_000
+#: More plant sub-steps per controller sample than this is a mistyped plant_step.
+MAX_PLANT_SUBSTEPS = 100_000
+
+
+def _check_path_domain(scenario: Scenario, path: BSplinePath) -> None:
+    ps = scenario.path
+    # With knots, the domain follows from them; a domain given as well must agree, or the
+    # run would silently use a different parameter range than the file says.
+    if ps.knots is not None and "domain" in ps.model_fields_set:
+        a, b = path.domain
+        if tuple(ps.domain) != (a, b):
+            raise InputError(
+                "path.domain",
+                f"= [{ps.domain[0]:g}, {ps.domain[1]:g}] does not match the knots' domain "
+                f"[{a:g}, {b:g}]; give one of them",
+            )
+
+
+def _check_timing(scenario: Scenario, t_end: float) -> None:
+    sim, cs = scenario.simulation, scenario.controller
+    where = "simulation.t_end" if sim.t_end is not None else "reference.udot"
+    if not math.isfinite(t_end) or t_end <= 0:
+        raise InputError(where, f"gives a run duration t_end = {t_end:g} s; it must be finite, > 0")
+    samples = t_end * sim.output_rate
+    if samples < 1:
+        raise InputError(
+            "simulation.output_rate",
+            f"= {sim.output_rate:g} Hz gives fewer than 2 output samples in t_end = {t_end:g} s; "
+            f"use output_rate >= {1.0 / t_end:g} Hz or a longer run",
+        )
+    if samples > MAX_OUTPUT_SAMPLES:
+        raise InputError(
+            "simulation.output_rate",
+            f"= {sim.output_rate:g} Hz over t_end = {t_end:g} s ({where}) makes {samples:.3g} "
+            f"output samples, more than {MAX_OUTPUT_SAMPLES:.0e}; lower the rate or shorten "
+            "the run",
+        )
+    if cs.sample_time > 0:
+        if cs.sample_time > 1.0 / sim.output_rate + 1e-15:
+            raise InputError(
+                "controller.sample_time",
+                f"= {cs.sample_time:g} s is longer than the output interval "
+                f"1/simulation.output_rate = {1.0 / sim.output_rate:g} s; use a shorter sample "
+                "time or a lower output_rate",
+            )
+        substeps = cs.sample_time / sim.plant_step
+        if substeps > MAX_PLANT_SUBSTEPS:
+            raise InputError(
+                "simulation.plant_step",
+                f"= {sim.plant_step:g} s makes {substeps:.3g} plant steps per controller sample "
+                f"(controller.sample_time = {cs.sample_time:g} s), more than "
+                f"{MAX_PLANT_SUBSTEPS}; use plant_step >= "
+                f"{cs.sample_time / MAX_PLANT_SUBSTEPS:g} s",
+            )
+
+
+def _approach_jumps(rs) -> tuple[float, ...]:
+    # The quintic blend is C2 where it ends, so zdot_ref (which holds dd_d/dt^2) jumps there.
+    return (float(rs.approach.duration),) if rs.approach.kind == "quintic" else ()
+
+
 def prepare(scenario: Scenario) -> Setup:
     """Build path, frame, robot, references and controller; validate their consistency.
 
@@ -88,11 +153,15 @@ def prepare(scenario: Scenario) -> Setup:
     ------
     InputError
         With the scenario field at fault (e.g. ``robot.q0`` of the wrong length).
+    GeometryError
+        A path on which the chosen frame is undefined (``check_frame``): r' = 0 anywhere,
+        or zero curvature under the Frenet frame (the message advises ``frame = "bishop"``).
     """
     ps = scenario.path
     path = BSplinePath.from_control_points(
         ps.control_points, ps.degree, ps.domain, ps.knots, ps.height
     )
+    _check_path_domain(scenario, path)
     from pathfollow.geometry.defects import check_frame
 
     check_frame(path, ps.frame)
@@ -100,22 +169,37 @@ def prepare(scenario: Scenario) -> Setup:
     model = make_robot(scenario.robot.model, scenario.robot.params)
     q0 = np.asarray(scenario.robot.q0, dtype=float)
     if q0.size != model.n_q:
-        raise InputError("robot.q0", f"needs {model.n_q} values, got {q0.size}")
+        raise InputError(
+            "robot.q0",
+            f"needs {model.n_q} values (generalized coordinates of {scenario.robot.model}), "
+            f"got {q0.size}",
+        )
     z0 = np.zeros(model.n_z) if scenario.robot.z0 is None else np.asarray(scenario.robot.z0, float)
     if z0.size != model.n_z:
-        raise InputError("robot.z0", f"needs {model.n_z} values, got {z0.size}")
+        raise InputError(
+            "robot.z0",
+            f"needs {model.n_z} values (velocities z of {scenario.robot.model}), got {z0.size}",
+        )
     cs = scenario.controller
     gains = Gains(
         jnp.asarray(_vector(cs.Kk, 3, "controller.Kk")),
         jnp.asarray(_vector(cs.Kd, model.n_z, "controller.Kd")),
         jnp.asarray(cs.damping),
     )
-    a, b = path.domain
+    t_end = scenario.run_duration()
+    _check_timing(scenario, t_end)
+    a = path.domain[0]
     u0 = a
     rs = scenario.reference
     r0 = np.asarray(framed.position(jnp.asarray(u0)))
     s0 = np.asarray(framed.frame(jnp.asarray(u0)).S)
-    d0 = s0.T @ (np.asarray(end_effector(model, jnp.asarray(q0))) - r0)
+    p0 = np.asarray(end_effector(model, jnp.asarray(q0)))
+    d0 = s0.T @ (p0 - r0)
+    if not np.all(np.isfinite(d0)):
+        # Finite but huge q0 entries overflow the forward kinematics.
+        raise InputError(
+            "robot.q0", f"gives a non-finite end-effector position {p0.tolist()}; check q0"
+        )
     reference = Reference(
         jnp.asarray(d0),
         jnp.asarray(rs.offset, dtype=float),
@@ -125,16 +209,9 @@ def prepare(scenario: Scenario) -> Setup:
         jnp.asarray(rs.udot),
     )
     controller = PathFollowingController(model, framed, reference, gains)
-    t_end = scenario.run_duration()
     knot_params, _ = path.interior_knots
     knot_times = (knot_params - a) / rs.udot
     sim = scenario.simulation
-    if cs.sample_time > 0 and cs.sample_time > 1.0 / sim.output_rate + 1e-15:
-        raise InputError(
-            "controller.sample_time",
-            f"= {cs.sample_time:g} s is longer than the output interval "
-            f"1/simulation.output_rate = {1.0 / sim.output_rate:g} s",
-        )
     options = SimulationOptions(
         t_end=t_end,
         output_rate=sim.output_rate,
@@ -146,9 +223,17 @@ def prepare(scenario: Scenario) -> Setup:
         zdot_ref=cs.zdot_ref,
         plant_step=sim.plant_step,
         max_path_error=sim.max_path_error,
-        knot_times=tuple(float(t) for t in knot_times),
+        knot_times=tuple(sorted({*(float(t) for t in knot_times), *_approach_jumps(rs)})),
     )
     lam = float(jnp.linalg.eigvalsh(reduced_dynamics(model, jnp.asarray(q0), jnp.asarray(z0)).Q)[0])
+    if not lam > 0:
+        # A singular reduced inertia (e.g. zero masses and inertias together) makes the
+        # dynamic law divide by zero; say so now rather than diverge at t = 0.
+        raise InputError(
+            "robot.params",
+            f"the reduced inertia matrix Q*(q0) is not positive definite (smallest "
+            f"eigenvalue {lam:.3g}); check the masses and inertias",
+        )
     ts_bound = 2.0 * lam / float(np.max(np.asarray(gains.Kd)))
     return Setup(scenario, path, controller, q0, z0, u0, options, knot_params, knot_times, ts_bound)
 
@@ -246,9 +331,20 @@ def failure_message(setup: Setup, raw: RawSolution, traj: dict[str, np.ndarray])
         what = f"the solver failed ({raw.stats.get('result', '')})"
         hint = "try simulation.max_steps larger, looser rtol/atol, or smaller gains"
     else:
-        what = "the closed loop diverged (state not finite or path error above simulation.max_path_error)"
+        what = (
+            "the closed loop diverged "
+            "(state not finite or path error above simulation.max_path_error)"
+        )
         hint = "check the gains, the initial state and the path's frame"
     return str(NumericalError(f"{what}; {hint}", t=t_fail, u=u_fail))
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def write_results(
@@ -259,25 +355,49 @@ def write_results(
 ) -> list[Path]:
     """Write design.md's result folder; ``summary.json`` last, every file atomically.
 
-    A failed run writes ``trajectory.partial.npz`` and a summary with ``completed = false``
-    and leaves an earlier complete ``trajectory.npz`` untouched.
+    Each file is written to a temporary name beside it and renamed into place, so an
+    interrupted run (exception, Ctrl-C, SIGKILL) leaves every file either as it was or
+    complete in its new version, never half-written. ``summary.json`` comes last and lists
+    the files of this run with their SHA-256 (``files``), so a reader can tell whether
+    the folder mixes two runs. A failed run writes ``trajectory.partial.npz`` and a summary
+    with ``completed = false`` and leaves an earlier complete ``trajectory.npz`` untouched.
+
+    Raises
+    ------
+    PathfollowError
+        The folder cannot be written (disk full, permissions changed during the run).
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     traj = result.trajectory
-    if result.completed:
-        written.append(write_npz_atomic(out / "trajectory.npz", traj))
-        written.append(write_trajectory_csv(out / "trajectory.csv", traj))
-        if figures:
-            written += _figures(result, out / "figures")
-        if animation:
-            written += _animation(result, out / "animation.gif")
-    else:
-        written.append(write_npz_atomic(out / "trajectory.partial.npz", traj))
-        if figures and len(traj["t"]) > 10:
-            written += _figures(result, out / "figures-partial")
-    written.append(write_json_atomic(out / "summary.json", result.summary))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if result.completed:
+            written.append(write_npz_atomic(out / "trajectory.npz", traj))
+            written.append(write_trajectory_csv(out / "trajectory.csv", traj))
+            if figures:
+                written += _figures(result, out / "figures")
+            if animation:
+                written += _animation(result, out / "animation.gif")
+        else:
+            written.append(write_npz_atomic(out / "trajectory.partial.npz", traj))
+            if figures and len(traj["t"]) > 10:
+                written += _figures(result, out / "figures-partial")
+        files = {
+            Path(os.path.relpath(p, out)).as_posix(): {
+                "bytes": p.stat().st_size,
+                "sha256": _sha256(p),
+            }
+            for p in map(Path, written)
+        }
+        written.append(write_json_atomic(out / "summary.json", {**result.summary, "files": files}))
+    except OSError as exc:
+        # One line naming the file, not a traceback: e.g. the disk filled up mid-run.
+        where = exc.filename or out
+        raise PathfollowError(
+            f"cannot write the results to '{out}' ({where}: {exc.strerror or exc}); "
+            "files already there are complete, earlier or new versions"
+        ) from exc
     return written
 
 

@@ -2,25 +2,113 @@
 
 Every field has a default except the path's control points; unknown keys are errors with
 the nearest valid key suggested. Any invalid value raises :class:`InputError` naming the
-field (dotted, e.g. ``controller.Kd``), the value and what would be valid.
+field (dotted, list positions in brackets, e.g. ``controller.Kd`` or
+``path.control_points[0][2]``), the value and what would be valid.
+
+Numbers are strict: ``degree = "3"`` or ``udot = true`` are errors, not silently
+converted: in a hand-written file a quoted number or a boolean where a number belongs
+usually means the file does not say what its author meant.
 """
 
 from __future__ import annotations
 
 import difflib
+import json
 import math
+import re
 import tomllib
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    ValidationError,
+    field_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from pathfollow.errors import InputError
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+#: pydantic error type of the messages written here: shown as they are, without "got ...".
+_OWN = "pathfollow"
+
+FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+StrictInt = Annotated[int, Strict()]
+
+
+def _show(value: Any, limit: int = 60) -> str:
+    """``repr`` of a value, shortened to ``limit`` characters for a one-line message."""
+    shown = repr(value)
+    return shown if len(shown) <= limit else shown[: limit - 3] + "..."
+
+
+def _own_error(message: str) -> PydanticCustomError:
+    # The message travels in ctx: braces in it must not be read as a template.
+    return PydanticCustomError(_OWN, "{message}", {"message": message})
+
+
+def _length(n: int, what: str) -> BeforeValidator:
+    """Check a list's length before pydantic's tuple validation (whose message is obscure)."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple) and len(value) != n:
+            raise _own_error(f"needs {n} values {what}, got {len(value)}: {_show(value)}")
+        return value
+
+    return BeforeValidator(check)
+
+
+Domain = Annotated[tuple[FiniteFloat, FiniteFloat], _length(2, "[a, b] with a < b")]
+Vector3 = Annotated[tuple[FiniteFloat, FiniteFloat, FiniteFloat], _length(3, "[x, y, z]")]
+
+
+def _number_problem(value: Any, positive: bool) -> str | None:
+    """What is wrong with ``value`` as a (positive) finite number, or None."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return f"must be a number, got {_show(value)}"
+    try:
+        x = float(value)
+    except OverflowError:
+        return f"is too large for a float, got {_show(value)}"
+    if not math.isfinite(x):
+        return f"must be finite, got {_show(value)}"
+    if positive and not x > 0:
+        return f"must be > 0, got {_show(value)}"
+    return None
+
+
+def _gain(lengths: tuple[int, ...] | None, what: str) -> Callable[[Any], Any]:
+    """A validator for "one number > 0, or one per axis" (controller gains)."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple):
+            if lengths is not None and len(value) not in lengths:
+                counts = " or ".join(str(n) for n in (1, *lengths))
+                raise _own_error(
+                    f"needs {counts} values ({what}), got {len(value)}: {_show(value)}"
+                )
+            if not value:
+                raise _own_error(f"needs at least one value ({what}), got []")
+            for i, v in enumerate(value):
+                problem = _number_problem(v, positive=True)
+                if problem:
+                    raise _own_error(f"value [{i}] {problem}")
+            return [float(v) for v in value]
+        problem = _number_problem(value, positive=True)
+        if problem:
+            many = f"{lengths[0]} of them" if lengths else "several"
+            raise _own_error(f"{problem}; give one number > 0 or a list of {many} ({what})")
+        return float(value)
+
+    return check
 
 
 class _Strict(BaseModel):
@@ -31,12 +119,12 @@ class PathSpec(_Strict):
     """``[path]``: the B-spline and its frame."""
 
     control_points: list[list[FiniteFloat]]
-    degree: int = Field(3, ge=1, le=15)
-    domain: tuple[FiniteFloat, FiniteFloat] = (0.0, 1.0)
+    degree: StrictInt = Field(3, ge=1, le=15)
+    domain: Domain = (0.0, 1.0)
     knots: list[FiniteFloat] | None = None
     frame: Literal["frenet", "bishop", "planar"] = "frenet"
     height: FiniteFloat = 0.0
-    bishop_normal: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
+    bishop_normal: Vector3 | None = None
 
 
 class RobotSpec(_Strict):
@@ -62,34 +150,33 @@ class ReferenceSpec(_Strict):
 
     udot: PositiveFloat = 0.5
     approach: ApproachSpec = Field(default_factory=ApproachSpec)
-    offset: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0)
+    offset: Vector3 = (0.0, 0.0, 0.0)
 
 
 class ControllerSpec(_Strict):
     """``[controller]``: gains and the way zdot_ref is obtained."""
 
-    Kk: PositiveFloat | list[PositiveFloat] = 50.0
-    Kd: PositiveFloat | list[PositiveFloat] = 500.0
+    Kk: float | list[float] = 50.0
+    Kd: float | list[float] = 500.0
     zdot_ref: Literal["exact", "backward-difference"] = "exact"
     sample_time: NonNegativeFloat = 0.0
     damping: NonNegativeFloat = 0.0
 
-    @field_validator("Kk")
-    @classmethod
-    def _kk_len(cls, v: float | list[float]) -> float | list[float]:
-        if isinstance(v, list) and len(v) != 3:
-            raise ValueError(f"needs 1 or 3 values (one per path axis), got {len(v)}")
-        return v
+    # Validated by hand before pydantic sees the union: its per-branch errors would report
+    # "not a valid number" for a list with one bad entry.
+    _kk = field_validator("Kk", mode="before")(_gain((3,), "one per path axis"))
+    # Kd's length depends on the robot model: checked in runner.prepare.
+    _kd = field_validator("Kd", mode="before")(_gain(None, "one per velocity in z"))
 
 
 class SimulationSpec(_Strict):
     """``[simulation]``: integration and output settings."""
 
     output_rate: PositiveFloat = 1000.0
-    rtol: PositiveFloat = 1e-8
+    rtol: Annotated[float, Strict(), Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-8
     atol: PositiveFloat = 1e-10
     solver: Literal["kvaerno5", "kvaerno4", "kvaerno3", "tsit5", "dopri8"] = "kvaerno5"
-    max_steps: int = Field(200_000, gt=0)
+    max_steps: StrictInt = Field(200_000, gt=0)
     t_end: PositiveFloat | None = None
     plant_step: PositiveFloat = 1e-4
     max_path_error: PositiveFloat = 10.0
@@ -110,7 +197,7 @@ class Scenario(_Strict):
         """``t_end``: given, or the time the frame origin needs to cross the domain."""
         if self.simulation.t_end is not None:
             return float(self.simulation.t_end)
-        a, b = self.path.domain if self.path.knots is None else (0.0, 0.0)
+        a, b = self.path.domain
         if self.path.knots is not None:
             a, b = _knot_domain(self.path.knots, self.path.degree, len(self.path.control_points))
         return (b - a) / self.reference.udot
@@ -120,6 +207,12 @@ def _knot_domain(knots: list[float], degree: int, n_points: int) -> tuple[float,
     if len(knots) != n_points + degree + 1:
         return float(knots[0]), float(knots[-1])
     return float(knots[degree]), float(knots[n_points])
+
+
+_HINTS: dict[str, str] = {
+    "path": "a [path] table with at least control_points = [[x, y, z], ...]",
+    "path.control_points": "a list of points, each [x, y] or [x, y, z]",
+}
 
 
 def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:
@@ -141,28 +234,144 @@ def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] |
     return current
 
 
-def _describe(err: dict[str, Any]) -> tuple[str, str]:
-    loc = tuple(p for p in err["loc"] if not isinstance(p, str) or not p.startswith("function-"))
-    # Drop pydantic's union branch names ("float", "list[...]") from the location.
-    loc = tuple(p for p in loc if not (isinstance(p, str) and ("[" in p or p in {"float", "int"})))
-    field = ".".join(str(p) for p in loc)
+def _real_loc(data: Any, loc: tuple[Any, ...], missing: bool) -> list[str | int]:
+    """The parts of pydantic's ``loc`` that exist in the input (drops union branch tags).
+
+    pydantic puts names such as ``"constrained-float"`` or ``"list[float]"`` into the
+    location of errors inside unions; walking the input tells them apart from real keys,
+    whatever characters a user's key contains.
+    """
+    parts: list[str | int] = []
+    current = data
+    for i, part in enumerate(loc):
+        in_dict = isinstance(current, dict) and part in current
+        in_list = (
+            isinstance(current, list | tuple)
+            and isinstance(part, int)
+            and -len(current) <= part < len(current)
+        )
+        if in_dict or in_list:
+            current = current[part]
+        elif not (missing and i == len(loc) - 1):  # the missing key itself is kept
+            continue
+        parts.append(part)
+    return parts
+
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def field_name(parts: list[str | int] | tuple[str | int, ...]) -> str:
+    """Dotted field name with list positions in brackets: ``path.control_points[0][2]``.
+
+    Keys that are not bare TOML keys (empty, spaces, dots, other characters) are quoted as
+    TOML would: ``robot.params."wheel radius"``.
+    """
+    text = ""
+    for part in parts:
+        if isinstance(part, int):
+            text += f"[{part}]"
+            continue
+        key = part if _BARE_KEY.match(part) else json.dumps(part, ensure_ascii=False)
+        text += f".{key}" if text else key
+    return text
+
+
+def _expected_choices(err: dict[str, Any]) -> list[str]:
+    return re.findall(r"'([^']*)'", str(err.get("ctx", {}).get("expected", "")))
+
+
+def _describe(err: dict[str, Any], data: Any) -> tuple[str, str]:
+    """``(field, message)`` for one pydantic error, in the project's wording."""
     kind = err["type"]
+    parts = _real_loc(data, tuple(err["loc"]), missing=kind == "missing")
+    field = field_name(parts)
     value = err.get("input")
+    got = f", got {_show(value)}"
+    ctx = err.get("ctx", {}) or {}
+    if kind == _OWN:
+        return field, str(ctx.get("message", err["msg"]))
     if kind == "extra_forbidden":
-        parent = _model_at(Scenario, loc[:-1])
+        parent = _model_at(Scenario, tuple(p for p in parts[:-1] if isinstance(p, str)))
         valid = list(parent.model_fields) if parent is not None else []
-        near = difflib.get_close_matches(str(loc[-1]), valid, n=1)
+        near = difflib.get_close_matches(str(parts[-1]), valid, n=1)
         hint = f"; did you mean '{near[0]}'?" if near else f"; valid keys: {', '.join(valid)}"
         return field, f"unknown key{hint}"
     if kind == "missing":
-        return field, "is required"
-    msg = err["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, ") :]
-    shown = repr(value)
-    if len(shown) > 60:
-        shown = shown[:57] + "..."
-    return field, f"{msg[0].lower() + msg[1:]}, got {shown}"
+        hint = _HINTS.get(field)
+        return field, "is required" + (f": {hint}" if hint else "")
+    if kind == "literal_error":
+        choices = _expected_choices(err)
+        near = difflib.get_close_matches(str(value), choices, n=1)
+        hint = f"; did you mean '{near[0]}'?" if near else ""
+        return field, f"must be one of {', '.join(map(repr, choices))}{got}{hint}"
+    simple = {
+        "finite_number": "must be a finite number (no nan or inf)",
+        "float_type": "must be a number",
+        "float_parsing": "must be a number",
+        "int_type": "must be an integer (like 3, without a decimal point)",
+        "int_parsing": "must be an integer",
+        "int_from_float": "must be an integer (like 3, without a decimal point)",
+        "string_type": "must be a string (in quotes)",
+        "list_type": "must be a list [ ... ]",
+        "tuple_type": "must be a list [ ... ]",
+        "dict_type": "must be a table",
+        "model_type": "must be a table",
+        "model_attributes_type": "must be a table",
+    }
+    if kind in simple:
+        return field, simple[kind] + got
+    bounds = {
+        "greater_than": (">", "gt"),
+        "greater_than_equal": (">=", "ge"),
+        "less_than": ("<", "lt"),
+        "less_than_equal": ("<=", "le"),
+    }
+    if kind in bounds:
+        op, key = bounds[kind]
+        limit = ctx.get(key)
+        shown_limit = f"{limit:g}" if isinstance(limit, int | float) else str(limit)
+        return field, f"must be {op} {shown_limit}{got}"
+    msg = str(err["msg"])
+    msg = msg.removeprefix("Value error, ")
+    return field, f"{msg[:1].lower() + msg[1:]}{got}"
+
+
+def _name_problem(name: str) -> str | None:
+    # The name becomes the default result folder results/<name>: one plain path segment.
+    if not name.strip() or name != name.strip():
+        return "must not be empty or start or end with spaces"
+    if any(c in name for c in "/\\") or any(ord(c) < 32 for c in name):
+        return "must not contain '/', '\\' or control characters"
+    if name.startswith("."):
+        return "must not start with '.'"
+    if len(name) > 100:
+        return f"must be at most 100 characters, got {len(name)}"
+    return None
+
+
+def _check_name(name: str) -> None:
+    problem = _name_problem(name)
+    if problem:
+        raise InputError(
+            "name", f"{problem} (it names the result folder results/<name>), got {_show(name)}"
+        )
+
+
+def _name_from_stem(stem: str) -> str:
+    """A valid scenario name made from a file name (used when the file sets none)."""
+    if _name_problem(stem) is None:
+        return stem
+    cleaned = re.sub(r"[\s/\\\x00-\x1f]+", "-", stem).strip("-").lstrip(".")[:100]
+    return cleaned or "scenario"
+
+
+def _check_robot(robot: RobotSpec) -> None:
+    # Unknown or unphysical [robot.params] are reported at load time, before any model is
+    # built (the model's own constructor checks them again for the Python API).
+    from pathfollow.robot.registry import robot_entry
+
+    robot_entry(robot.model).params_type.from_mapping(robot.params)
 
 
 def scenario_from_mapping(data: dict[str, Any], source: str = "scenario") -> Scenario:
@@ -174,12 +383,15 @@ def scenario_from_mapping(data: dict[str, Any], source: str = "scenario") -> Sce
         Naming the first offending field, its value and what would be valid.
     """
     if not isinstance(data, dict):
-        raise InputError(source, "must be a TOML table")
+        raise InputError(source, f"must be a TOML table, got {_show(data)}")
     try:
-        return Scenario.model_validate(data)
+        scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        field, message = _describe(exc.errors()[0])
+        field, message = _describe(exc.errors()[0], data)
         raise InputError(field, message) from None
+    _check_name(scenario.name)
+    _check_robot(scenario.robot)
+    return scenario
 
 
 def builtin_names() -> list[str]:
@@ -192,7 +404,10 @@ def _read_toml(text: str, source: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(source, f"is not valid TOML: {exc}") from None
+        raise InputError("scenario", f"'{source}' is not valid TOML: {exc}") from None
+    except RecursionError:
+        # tomllib parses nested arrays recursively; no scenario nests more than 3 deep.
+        raise InputError("scenario", f"'{source}' nests arrays or tables too deeply") from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -201,14 +416,17 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     Raises
     ------
     InputError
-        Unknown name, missing/unreadable file, invalid TOML, invalid contents.
+        Unknown name, missing/unreadable file, a folder, invalid UTF-8 or TOML, invalid
+        contents.
     """
     text_name = str(name_or_path)
     if text_name in builtin_names():
-        text = (resources.files("pathfollow") / "scenarios" / f"{text_name}.toml").read_text()
+        text = (resources.files("pathfollow") / "scenarios" / f"{text_name}.toml").read_text(
+            encoding="utf-8"
+        )
         return scenario_from_mapping(_read_toml(text, text_name), text_name)
     path = Path(text_name)
-    if not path.exists():
+    if not text_name.strip() or not path.exists():
         near = difflib.get_close_matches(text_name, builtin_names(), n=1)
         hint = f"; did you mean '{near[0]}'?" if near else ""
         raise InputError(
@@ -219,9 +437,18 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if path.is_dir():
         raise InputError("scenario", f"'{text_name}' is a folder, not a TOML file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("scenario", f"cannot read '{text_name}': {exc}") from None
-    data = _read_toml(text, str(path))
-    data.setdefault("name", path.stem)
-    return scenario_from_mapping(data, str(path))
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputError("scenario", f"cannot read '{text_name}': {exc.strerror or exc}") from None
+    try:
+        # utf-8-sig: a byte-order mark, which some editors add, is not an error.
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            "scenario",
+            f"'{text_name}' is not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+            f"{exc.start}); TOML files must be UTF-8",
+        ) from None
+    data = _read_toml(text, text_name)
+    data.setdefault("name", _name_from_stem(path.stem))
+    return scenario_from_mapping(data, text_name)

@@ -1,34 +1,83 @@
 """The ``pathfollow`` command line (design.md, "Command line").
 
-Exit codes: 0 done, 1 the run failed (numerical trouble), 2 invalid input. Errors are one
-line on stderr; ``--debug`` shows the traceback.
+Exit codes: 0 done, 1 the run failed (numerical trouble), 2 invalid input or usage,
+130 interrupted by Ctrl-C (143 by SIGTERM). Errors are one line on stderr; ``--debug``
+(anywhere on the command line) shows the traceback. ``pathfollow`` with no arguments
+prints the help and exits 0.
 """
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from types import FrameType
 
 import typer
 
 # Each command lives in its own module and registers itself on import.
 from pathfollow.cli import _app, path_cmd, robot_cmd, run_cmd  # noqa: F401
-from pathfollow.cli._app import app
+from pathfollow.cli._app import Interrupted, app
+
+
+def _raise_interrupted(signum: int, frame: FrameType | None) -> None:
+    # One shot: a second Ctrl-C while the first unwinds falls back to Python's default
+    # instead of interrupting the clean-up of temporary files.
+    signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT else signal.SIG_DFL)
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def _signals_raise() -> Iterator[None]:
+    """Turn SIGINT and SIGTERM into :class:`Interrupted` for the duration of a command.
+
+    Only signals left at their defaults are taken over: a shell that started us with
+    SIGINT ignored (a background job) keeps it ignored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    for signum, default in (
+        (signal.SIGINT, signal.default_int_handler),
+        (signal.SIGTERM, signal.SIG_DFL),
+    ):
+        current = signal.getsignal(signum)
+        if current is default:
+            previous[signum] = current
+            signal.signal(signum, _raise_interrupted)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: run the app, turning pathfollow's errors into exit codes."""
+    """Console entry point: run the app, turning pathfollow's errors into exit codes.
+
+    Always ends with :class:`SystemExit` carrying the exit code.
+    """
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
-    if debug:
+    while "--debug" in args:
         args.remove("--debug")
     _app.STATE["debug"] = debug
     try:
-        app(args=args, prog_name="pathfollow", standalone_mode=False)
+        with _signals_raise():
+            rv = app(args=args, prog_name="pathfollow", standalone_mode=False)
     except SystemExit as exc:  # typer/click exit paths
         raise SystemExit(exc.code) from None
     except BaseException as exc:
         raise SystemExit(_app.report(exc, debug)) from None
-    raise SystemExit(0)
+    # Without standalone mode typer *returns* the code of an Exit (130 for a
+    # KeyboardInterrupt it caught) instead of raising it; commands themselves return None.
+    code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+    if code == 130:
+        print(_app.interrupted_message(signal.SIGINT), file=sys.stderr)
+    raise SystemExit(code)
 
 
 __all__ = ["app", "main", "typer"]

@@ -1,7 +1,13 @@
-"""The typer application object and the one place errors become exit codes."""
+"""The typer application object and the one place errors become exit codes.
+
+Exit codes (design.md): 0 done, 1 the run failed, 2 invalid input or usage, 128 + signal
+number when interrupted (130 for Ctrl-C, 143 for SIGTERM). Every error is one line on
+stderr; ``--debug`` adds the traceback.
+"""
 
 from __future__ import annotations
 
+import signal
 import sys
 import traceback
 from typing import Any
@@ -23,29 +29,55 @@ STATE: dict[str, Any] = {"debug": False}
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 
 
+class Interrupted(BaseException):
+    """Raised by pathfollow's SIGINT/SIGTERM handlers.
+
+    Not a :class:`KeyboardInterrupt`: typer turns that into a silent ``Exit(130)``, and
+    libraries that catch it would hide the interruption. Being a ``BaseException``, it
+    still unwinds every ``finally`` (temporary files are removed on the way out).
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
+
+
+def interrupted_message(signum: int) -> str:
+    """The one line printed when a run is interrupted by signal ``signum``."""
+    name = signal.Signals(signum).name
+    return (
+        f"pathfollow: interrupted ({name}); no result file was left half-written "
+        "(each is its earlier version or a complete new one)"
+    )
 
 
 def report(exc: BaseException, debug: bool) -> int:
     """Print ``exc`` as one line on stderr and return the exit code it maps to."""
     if debug:
         traceback.print_exception(exc)
+    if isinstance(exc, Interrupted):
+        print(interrupted_message(exc.signum), file=sys.stderr)
+        return 128 + exc.signum
     if isinstance(exc, KeyboardInterrupt):
-        print("pathfollow: interrupted; earlier results are untouched", file=sys.stderr)
-        return 130
+        print(interrupted_message(signal.SIGINT), file=sys.stderr)
+        return 128 + signal.SIGINT
     if isinstance(exc, typer.Exit):
         return int(exc.exit_code)
     if type(exc).__name__ == "NoArgsIsHelpError":
-        print(_one_line(exc.format_message()), file=sys.stderr)  # type: ignore[attr-defined]
-        return EXIT_INVALID
+        # `pathfollow` alone: click printed the help (to stdout) when it built this error.
+        # Asking what the tool does is not a mistake, hence exit 0.
+        return EXIT_OK
     if isinstance(exc, typer.TyperException):
-        # Usage errors: unknown option, missing argument, bad flag value.
+        # Usage errors: unknown option or command, missing argument, bad flag value.
         print(f"error: {_one_line(exc.format_message())}", file=sys.stderr)
         return EXIT_INVALID
     if isinstance(exc, typer.Abort):
         print("pathfollow: aborted", file=sys.stderr)
-        return 130
+        return 128 + signal.SIGINT
     if isinstance(exc, InputError):
         print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_INVALID

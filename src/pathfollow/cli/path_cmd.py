@@ -16,7 +16,6 @@ import re
 import tempfile
 import tomllib
 from dataclasses import dataclass, replace
-from importlib.util import find_spec
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -28,6 +27,7 @@ from rich.table import Table
 from pathfollow.cli._app import app
 from pathfollow.errors import InputError
 from pathfollow.geometry.arclength import ArcLength
+from pathfollow.geometry.bishop import initial_normal
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.continuity import ContinuityReport, analyze_continuity, curvature_torsion
 from pathfollow.geometry.defects import check_frame, frenet_defects
@@ -205,8 +205,9 @@ def _build(spec: _PathSpec) -> tuple[BSplinePath, str]:
     if kind not in FRAME_KINDS:
         raise InputError("path.frame", f"must be one of {', '.join(FRAME_KINDS)}; got {kind!r}")
     check_frame(path, kind)
-    if kind == "bishop" and find_spec("pathfollow.geometry.bishop") is None:
-        raise InputError("path.frame", "'bishop' is not available in this version yet")
+    if kind == "bishop":
+        # A bad normal is an input error: found here, before anything is written.
+        initial_normal(path, spec.bishop_normal)
     return path, kind
 
 
@@ -229,15 +230,19 @@ def geometry_table(
     """The columns of ``geometry.csv`` at ``samples`` equally spaced u, and the frames.
 
     ``curvature`` and ``torsion`` are the curve's (eq. 3; signed curvature and 0 for a
-    planar path, NaN torsion where the curvature vanishes); T, N, B are the columns of the
-    chosen frame's S (Bishop: T, N1, N2), returned also as S, shape (samples, 3, 3).
+    planar path, NaN torsion where the curvature vanishes), for the Bishop frame its rates
+    ``k1, k2`` instead (method.md §2); T, N, B are the columns of the chosen frame's S
+    (Bishop: T, N1, N2), returned also as S, shape (samples, 3, 3).
     """
     u = np.linspace(*path.domain, samples)
     framed = (
         make_framed_path(path, kind, normal) if kind == "bishop" else make_framed_path(path, kind)
     )
     fr = sample_frames(framed, u)
-    kappa, tau = curvature_torsion(path, u)
+    if kind == "bishop":
+        kappa, tau = fr["rates"][:, 0], fr["rates"][:, 1]
+    else:
+        kappa, tau = curvature_torsion(path, u)
     cols = {
         "u": u,
         "s": ArcLength(path)(u),
@@ -381,10 +386,16 @@ def path_command(
         if zero:
             where = ", ".join(f"{u:.6g}" for u in zero[:5]) + (" ..." if len(zero) > 5 else "")
             notes.append(f"zero curvature (the Frenet frame would be undefined) at u = {where}")
+    if kind == "bishop":
+        rates_note = " (Bishop frame: curvature = k1, torsion = k2, kappa N = k1 N1 + k2 N2)"
+    elif path.dim == 2:
+        rates_note = " (signed curvature, torsion 0: planar path)"
+    else:
+        rates_note = ""
     units = (
         f"# pathfollow path '{spec.name}': degree {path.degree}, frame {kind}. Units: u [-], "
         "s x y z [m], speed = |dr/du| [m per unit u], curvature torsion [1/m]"
-        + (" (signed curvature, torsion 0: planar path)" if path.dim == 2 else "")
+        + rates_note
         + ", T N B unit vectors (columns of the frame"
         + ("; Bishop: N = N1, B = N2" if kind == "bishop" else "")
         + ")"

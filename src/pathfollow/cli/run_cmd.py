@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 from typing import Annotated
 
@@ -16,14 +17,37 @@ from pathfollow.errors import InputError, NumericalError
 console = Console(stderr=True)
 
 
+def _can_create_in(folder: Path) -> bool:
+    # os.access answers "yes" for root even on a read-only mount or a full quota; an
+    # unnamed temporary file (O_TMPFILE where available) asks the file system itself and
+    # leaves nothing behind.
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError:
+        return False
+    return True
+
+
 def check_out_dir(out: Path, field: str = "--out") -> Path:
-    """Refuse an output folder that is a file or cannot be written, before any work."""
+    """Refuse an output folder that is a file or cannot be written, before any work.
+
+    Raises
+    ------
+    InputError
+        ``field``: ``out`` is a file (or a dangling link), lies under a file, or its
+        nearest existing folder is not writable.
+    """
     if out.exists() and not out.is_dir():
         raise InputError(field, f"'{out}' is a file, not a folder; choose another --out")
+    if out.is_symlink() and not out.exists():
+        raise InputError(field, f"'{out}' is a dangling symbolic link; choose another --out")
     probe = out
-    while not probe.exists():
+    while not probe.exists() and probe != probe.parent:
         probe = probe.parent
-    if not os.access(probe, os.W_OK | os.X_OK):
+    if not probe.is_dir():
+        raise InputError(field, f"'{out}' cannot be created: '{probe}' is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK) or not _can_create_in(probe):
         raise InputError(field, f"'{probe}' is not writable; choose another --out")
     return out
 
@@ -54,9 +78,10 @@ def run_one(scenario_ref: str, out: Path | None, figures: bool, animation: bool)
     out = check_out_dir(out or Path("results") / scenario.name)
     setup = prepare(scenario)
     _jax.enable_compilation_cache()
+    ts = setup.options.sample_time
+    mode = f"digital, Ts = {ts:g} s" if ts else "continuous"
     with console.status(
-        f"[bold]{scenario.name}[/]: compiling and simulating {setup.options.t_end:g} s "
-        f"({'digital, Ts = %g s' % setup.options.sample_time if setup.options.sample_time else 'continuous'})"
+        f"[bold]{scenario.name}[/]: compiling and simulating {setup.options.t_end:g} s ({mode})"
     ):
         result = simulate(setup)
     with console.status(f"[bold]{scenario.name}[/]: writing results to {out}"):
@@ -132,3 +157,25 @@ def paper_command(
 
     check_out_dir(out)
     write_paper_report(out, animation=not no_animation, console=console)
+
+
+STUDIES = ("knot-spikes",)
+
+
+@app.command("study")
+def study_command(
+    name: Annotated[str, typer.Argument(help="The study: knot-spikes.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Result folder (default results/<study>).")
+    ] = None,
+) -> None:
+    """Run a multi-run study (knot-spikes: control jumps at the knots vs offset and Ts)."""
+    if name not in STUDIES:
+        raise InputError("study", f"unknown study '{name}'; available: {', '.join(STUDIES)}")
+    from pathfollow import _jax
+    from pathfollow.study import knot_spike_study
+
+    out = check_out_dir(out or Path("results") / name)
+    _jax.enable_compilation_cache()
+    result = knot_spike_study(out, console=console)
+    Console().print(result["markdown"])

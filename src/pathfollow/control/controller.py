@@ -17,6 +17,13 @@ from pathfollow.control.projection import Projection, project
 from pathfollow.control.references import Reference
 from pathfollow.geometry.frames import FramedPath
 from pathfollow.robot import G_f, reduced_dynamics
+from pathfollow.robot.reduction import (
+    reduced_coriolis_product,
+    reduced_gravity,
+    reduced_input_matrix,
+    reduced_mass_matrix,
+)
+from pathfollow.small_linalg import mv
 
 ZDOT_REF_MODES: tuple[str, ...] = ("exact", "backward-difference")
 
@@ -100,7 +107,7 @@ class PathFollowingController(eqx.Module):
         aux : tuple
             ``(Projection, d_des)``.
         """
-        tangent = (G_f(self.model, q) @ z, self.reference.udot(t), jnp.ones_like(t))
+        tangent = (mv(G_f(self.model, q), z), self.reference.udot(t), jnp.ones_like(t))
         (zr, aux), (zrd, _) = jax.jvp(self.z_ref, (q, u, t), tangent)
         return zr, zrd, aux
 
@@ -132,3 +139,37 @@ class PathFollowingController(eqx.Module):
         dyn = reduced_dynamics(self.model, q, z)
         tau = dynamic_law(dyn.Q, dyn.C, dyn.D, dyn.B, dyn.CK, z, zr, zrd, self.gains.Kd)
         return ControlOutput(tau, zr, zrd, d_des, proj, tuple(dyn))
+
+    def torques(
+        self,
+        t: jax.Array,
+        q: jax.Array,
+        z: jax.Array,
+        u: jax.Array,
+        zdot_ref: jax.Array | None = None,
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """The torques of eq. 27 in their cheapest exact form, for real-time use.
+
+        Equal to ``control(...).u``: ``C*`` appears only times vectors and ``C_K*`` is
+        omitted because it vanishes identically for models whose ``C`` comes from
+        Christoffel symbols (all of this package's; tests check both facts).
+
+        Returns
+        -------
+        u, z_ref, zdot_ref : jax.Array, shape (n_z,)
+        """
+        if zdot_ref is None:
+            zr, zrd, _ = self.zdot_ref_exact(q, z, u, t)
+        else:
+            zr, _ = self.z_ref(q, u, t)
+            zrd = zdot_ref
+        m = self.model
+        e_z = z - zr
+        rhs = (
+            mv(reduced_mass_matrix(m, q), zrd)
+            + reduced_coriolis_product(m, q, z, zr)
+            + reduced_gravity(m, q)
+            - self.gains.Kd * e_z
+        )
+        tau = jnp.linalg.solve(reduced_input_matrix(m, q), rhs)
+        return tau, zr, zrd

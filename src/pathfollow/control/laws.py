@@ -49,7 +49,9 @@ def dynamic_law(
     zdot_ref: jax.Array,
     Kd: jax.Array,
 ) -> jax.Array:
-    """Model-based torques ``u = B*^-1 (Q* zdot_ref + C* z_ref + D* - K_d e_z - C_K* e_z)`` (eq. 27).
+    """Model-based torques (eq. 27).
+
+    ``u = B*^-1 (Q* zdot_ref + C* z_ref + D* - K_d e_z - C_K* e_z)``.
 
     Parameters
     ----------

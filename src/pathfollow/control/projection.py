@@ -9,6 +9,7 @@ import jax.numpy as jnp
 
 from pathfollow.geometry.frames import FramedPath, FrameValue
 from pathfollow.robot import end_effector, jacobian_star
+from pathfollow.small_linalg import cholesky_solve, mm, mv, tmm
 
 
 class Projection(NamedTuple):
@@ -57,11 +58,10 @@ def project(model, path: FramedPath, q: jax.Array, u: jax.Array, udot: jax.Array
     fv = path.frame(u)
     r = path.position(u)
     p = end_effector(model, q)
-    s_t = fv.S.T
-    d = s_t @ (p - r)
-    L = s_t @ jacobian_star(model, q)
+    d = mv(fv.S.T, p - r)
+    L = tmm(fv.S, jacobian_star(model, q))
     sdot = fv.speed * udot
-    F = -sdot * (jnp.array([1.0, 0.0, 0.0]) + fv.W @ d)
+    F = -sdot * (jnp.array([1.0, 0.0, 0.0]) + mv(fv.W, d))
     return Projection(d, L, F, p, r, fv)
 
 
@@ -74,5 +74,5 @@ def pseudo_inverse_solve(L: jax.Array, v: jax.Array, damping: jax.Array) -> jax.
     v : jax.Array, shape (3,)
     damping : jax.Array, shape ()
     """
-    llt = L @ L.T + damping**2 * jnp.eye(L.shape[0])
-    return L.T @ jax.scipy.linalg.solve(llt, v, assume_a="pos")
+    llt = mm(L, L.T) + damping**2 * jnp.eye(L.shape[0])
+    return mv(L.T, cholesky_solve(llt, v))

@@ -106,7 +106,9 @@ def path_position(data: PathData, u: jax.Array, side: Side = "right") -> jax.Arr
     jax.Array, shape (3,)
     """
     n_spans = data.coeffs.shape[0]
-    idx = jnp.searchsorted(data.breaks, u, side=side) - 1
+    # compare_all: one fused comparison over the few breakpoints; the default binary search
+    # becomes a while loop of several kernels, costly inside the compiled closed loop.
+    idx = jnp.searchsorted(data.breaks, u, side=side, method="compare_all") - 1
     idx = jnp.clip(idx, 0, n_spans - 1)
     c = data.coeffs[idx]
     x = u - data.breaks[idx]
@@ -202,7 +204,19 @@ class BSplinePath:
             raise InputError("path.degree", f"must be >= 1, got {degree}")
         _check_not_ragged(control_points)
         pts = _finite_array(control_points, "path.control_points")
-        if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+        if pts.size == 0:
+            raise InputError(
+                "path.control_points",
+                f"path.degree = {degree} needs at least {degree + 1} control points "
+                "([x, y] or [x, y, z] each), got none",
+            )
+        if pts.ndim == 2 and pts.shape[1] not in (2, 3):
+            raise InputError(
+                "path.control_points",
+                f"points need 2 or 3 coordinates ([x, y] or [x, y, z]), got {pts.shape[1]} "
+                f"(in all {pts.shape[0]} points)",
+            )
+        if pts.ndim != 2:
             raise InputError(
                 "path.control_points",
                 f"must be a list of points with 2 or 3 coordinates each (all the same), "

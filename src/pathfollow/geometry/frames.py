@@ -97,7 +97,9 @@ class FramedPath(eqx.Module):
     kind : str
         ``"frenet"``, ``"planar"`` or ``"bishop"`` (static).
     extra : jax.Array
-        Frame-specific set-up data (Bishop: transported normals per span); empty otherwise.
+        Frame-specific set-up data (Bishop: the transported normal as Chebyshev series on
+        pieces of the knot spans, see :func:`pathfollow.geometry.bishop.bishop_setup`);
+        empty otherwise.
     """
 
     data: PathData
@@ -137,7 +139,8 @@ def make_framed_path(
         ``"planar"`` (2D paths only) or ``"bishop"`` (any path, C2 is enough).
     normal
         Bishop only: the initial normal N1 at the path's start (projected onto the plane
-        normal to T); by default a deterministic choice.
+        normal to T); by default ``unit(e_z x T(a))`` (``e_x`` instead of ``e_z`` if T(a)
+        is vertical), see :func:`pathfollow.geometry.bishop.initial_normal`.
     """
     from pathfollow.errors import InputError
 

@@ -19,7 +19,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from pathfollow.robot._small import mm, tmm
+from pathfollow.small_linalg import mm, tmm
 
 
 def _vee(skew: jax.Array) -> jax.Array:

@@ -19,7 +19,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from pathfollow.robot._small import mm, mv, tmm
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.robot.dynamics import (
     christoffel_matrix,
@@ -28,6 +27,7 @@ from pathfollow.robot.dynamics import (
     mass_matrix,
     mass_matrix_and_derivative,
 )
+from pathfollow.small_linalg import mm, mv, tmm
 
 
 class ReducedDynamics(NamedTuple):
@@ -139,3 +139,55 @@ def forward_dynamics(
     q_star, c_star, d_star, b_star, qdot = _reduced_terms(model, q, z)
     zdot = jnp.linalg.solve(q_star, mv(b_star, u) - mv(c_star, z) - d_star)
     return qdot, zdot
+
+
+def coriolis_product(
+    model: MobileManipulator, q: jax.Array, a: jax.Array, b: jax.Array
+) -> jax.Array:
+    """``C(q, a) b`` from Christoffel symbols without forming the (n_q, n_q, n_q) tensor.
+
+    ``(C(q, a) b)_i = 1/2 [(DQ[a] b)_i + (DQ[b] a)_i - d_i (b^T Q(q) a)]``, where ``DQ[v]``
+    is the derivative of ``Q(q)`` along ``v``: two ``jax.jvp`` and one gradient.
+
+    Parameters
+    ----------
+    q, a, b : jax.Array, shape (n_q,)
+
+    Returns
+    -------
+    jax.Array, shape (n_q,)
+    """
+
+    def mass(x: jax.Array) -> jax.Array:
+        return mass_matrix(model, x)
+
+    dq_a = jax.jvp(mass, (q,), (a,))[1]
+    dq_b = jax.jvp(mass, (q,), (b,))[1]
+    grad = jax.jacfwd(lambda x: jnp.sum(b * mv(mass(x), a)))(q)
+    return 0.5 * (mv(dq_a, b) + mv(dq_b, a) - grad)
+
+
+def reduced_coriolis_product(
+    model: MobileManipulator, q: jax.Array, z: jax.Array, w: jax.Array
+) -> jax.Array:
+    """``C*(q, z) w = G_f^T (Q Gdot_f w + C(q, G_f z) G_f w)`` (eq. 14) as a product, shape (n_z,).
+
+    Equal to ``reduced_dynamics(model, q, z).C @ w``, at a fraction of the cost: the
+    closed loop needs only products of ``C*`` with vectors.
+    """
+    gf = G_f(model, q)
+    qdot = mv(gf, z)
+    gf_dot_w = jax.jvp(lambda x: mv(G_f(model, x), w), (q,), (qdot,))[1]
+    return mv(
+        gf.T, mv(mass_matrix(model, q), gf_dot_w) + coriolis_product(model, q, qdot, mv(gf, w))
+    )
+
+
+def reduced_gravity(model: MobileManipulator, q: jax.Array) -> jax.Array:
+    """``D*(q) = G_f^T D(q)`` (eq. 14), shape (n_z,)."""
+    return mv(G_f(model, q).T, gravity_vector(model, q))
+
+
+def reduced_input_matrix(model: MobileManipulator, q: jax.Array) -> jax.Array:
+    """``B*(q) = G_f^T B(q)`` (eq. 14), shape (n_z, n_z)."""
+    return tmm(G_f(model, q), input_matrix(model, q))

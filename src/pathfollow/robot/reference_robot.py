@@ -16,9 +16,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from pathfollow.robot._small import mm
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.robot.params import RobotParams, param
+from pathfollow.small_linalg import mm
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.control.controller import PathFollowingController
-from pathfollow.robot import G_f, reduced_dynamics
+from pathfollow.robot import G_f
+from pathfollow.robot.reduction import (
+    reduced_coriolis_product,
+    reduced_gravity,
+    reduced_input_matrix,
+    reduced_mass_matrix,
+)
+from pathfollow.small_linalg import cholesky_solve, mv
 
 SOLVERS: dict[str, type] = {
     "kvaerno5": diffrax.Kvaerno5,
@@ -61,7 +68,13 @@ class SimulationOptions:
     max_path_error : float
         A run whose ``|d - d_d|`` exceeds this (m) has diverged.
     knot_times : tuple of float
-        Times at which the frame origin crosses an interior knot; the solver steps onto them.
+        Times at which the vector field is not smooth (the frame origin crosses an interior
+        knot, the approach ends); the solver steps exactly onto them.
+    newton_rtol, newton_atol : float
+        Tolerances of the implicit solver's chord iteration.
+    scan_kind : str or None
+        How diffrax loops over Runge-Kutta stages; ``"lax"`` traces the vector field once
+        (much faster compilation), None unrolls the stages.
     """
 
     t_end: float
@@ -75,6 +88,9 @@ class SimulationOptions:
     plant_step: float = 1e-4
     max_path_error: float = 10.0
     knot_times: tuple[float, ...] = field(default_factory=tuple)
+    newton_rtol: float = 1e-2
+    newton_atol: float = 1e-5
+    scan_kind: str | None = "lax"
 
     def output_times(self) -> np.ndarray:
         """Saved instants, shape (N,): 0, 1/rate, ..., ending exactly at t_end."""
@@ -121,17 +137,54 @@ def split_state(controller: PathFollowingController, y: jax.Array):
     return y[:n_q], y[n_q : n_q + n_z], y[n_q + n_z]
 
 
-def closed_loop_rhs(controller: PathFollowingController, t: jax.Array, y: jax.Array) -> jax.Array:
-    """``ydot = (G_f(q) z, Q*^-1 (B* u - C* z - D*), udot)`` under the continuous law.
+def closed_loop_rhs_reference(
+    controller: PathFollowingController, t: jax.Array, y: jax.Array
+) -> jax.Array:
+    """``ydot = (G_f(q) z, Q*^-1 (B* u - C* z - D*), udot)`` with u from the full law (eq. 27).
 
-    The plant is the controller's own model (a model-based controller with a perfect
-    model), so the reduced dynamics computed for the law are reused for the plant.
+    The literal route: torques from eq. 26-27 with every matrix formed, then the plant
+    (eq. 14). :func:`closed_loop_rhs` computes the same vector field faster; tests hold the
+    two equal.
     """
     q, z, u = split_state(controller, y)
     out = controller.control(t, q, z, u)
     Q, C, D, B, _ = out.dyn
     zdot = jnp.linalg.solve(Q, B @ out.u - C @ z - D)
     return jnp.concatenate([G_f(controller.model, q) @ z, zdot, controller.reference.udot(t)[None]])
+
+
+def closed_loop_rhs(controller: PathFollowingController, t: jax.Array, y: jax.Array) -> jax.Array:
+    """The closed-loop vector field of the continuous controller, in its cheapest exact form.
+
+    Substituting the law (eq. 27) into the plant (eq. 14) with the controller's own model
+    gives ``Q* zdot = Q* zdot_ref - (C* + C_K* + K_d) e_z`` (eq. 29). ``C_K*`` vanishes
+    identically for every model of this package because ``C`` comes from Christoffel
+    symbols (``Qdot = C + C^T`` implies ``Qdot* = C* + C*^T``; tests check it), and ``C*``
+    is only needed times ``e_z``, so neither ``C*`` nor ``D*``, ``B*`` is formed. The
+    torques themselves are evaluated along the saved trajectory afterwards.
+    """
+    model = controller.model
+    q, z, u = split_state(controller, y)
+    z_ref, zdot_ref, _ = controller.zdot_ref_exact(q, z, u, t)
+    e_z = z - z_ref
+    rhs = reduced_coriolis_product(model, q, z, e_z) + controller.gains.Kd * e_z
+    Q = reduced_mass_matrix(model, q)
+    zdot = zdot_ref - cholesky_solve(Q, rhs)
+    return jnp.concatenate([mv(G_f(model, q), z), zdot, controller.reference.udot(t)[None]])
+
+
+def plant_rhs(
+    controller: PathFollowingController, t: jax.Array, y: jax.Array, tau: jax.Array
+) -> jax.Array:
+    """The robot alone under torques ``tau`` (eq. 12, 14).
+
+    ``ydot = (G_f z, Q*^-1 (B* tau - C* z - D*), udot)``.
+    """
+    m = controller.model
+    q, z, _ = split_state(controller, y)
+    force = mv(reduced_input_matrix(m, q), tau) - reduced_coriolis_product(m, q, z, z)
+    zdot = cholesky_solve(reduced_mass_matrix(m, q), force - reduced_gravity(m, q))
+    return jnp.concatenate([mv(G_f(m, q), z), zdot, controller.reference.udot(t)[None]])
 
 
 def _acceptable(controller: PathFollowingController, t: jax.Array, y: jax.Array, bound: float):
@@ -141,8 +194,7 @@ def _acceptable(controller: PathFollowingController, t: jax.Array, y: jax.Array,
     return jnp.all(jnp.isfinite(y)) & (err < bound)
 
 
-@eqx.filter_jit
-def _solve_continuous(
+def _continuous_impl(
     controller: PathFollowingController,
     y0: jax.Array,
     ts: jax.Array,
@@ -152,9 +204,23 @@ def _solve_continuous(
     max_path_error: float,
     solver_name: str,
     max_steps: int,
+    newton_rtol: float,
+    newton_atol: float,
+    scan_kind: str | None,
 ):
     term = diffrax.ODETerm(lambda t, y, args: closed_loop_rhs(args, t, y))
-    solver = SOLVERS[solver_name]()
+    solver_cls = SOLVERS[solver_name]
+    if issubclass(solver_cls, diffrax.AbstractImplicitSolver):
+        # The Newton (chord) iteration gets its own, looser tolerance: near the arm's
+        # stretched pose L L^T is ill-conditioned and the right-hand side's rounding noise
+        # sits above diffrax's default (the step tolerance / 100), so every step would be
+        # "divergent" and rejected. The step's accuracy is still set by rtol/atol.
+        solver = solver_cls(
+            root_finder=diffrax.VeryChord(rtol=newton_rtol, atol=newton_atol),
+            scan_kind=scan_kind,
+        )
+    else:
+        solver = solver_cls(scan_kind=scan_kind)
     pid = diffrax.PIDController(rtol=rtol, atol=atol)
     stepsize = diffrax.ClipStepSizeController(pid, jump_ts=jump_ts)
 
@@ -175,7 +241,55 @@ def _solve_continuous(
         max_steps=max_steps,
         throw=False,
     )
-    return sol.ys, sol.result, sol.stats, sol.ts
+    # 0 success, 1 divergence event, 2 solver failure: plain integers survive jax.vmap.
+    code = jnp.where(
+        sol.result == diffrax.RESULTS.successful,
+        0,
+        jnp.where(sol.result == diffrax.RESULTS.event_occurred, 1, 2),
+    )
+    return sol.ys, code, sol.stats
+
+
+_solve_continuous = eqx.filter_jit(_continuous_impl)
+
+
+@eqx.filter_jit
+def _solve_continuous_batch(controllers: PathFollowingController, y0s: jax.Array, *static):
+    return jax.vmap(lambda c, y: _continuous_impl(c, y, *static))(controllers, y0s)
+
+
+def _continuous_args(options: SimulationOptions) -> tuple:
+    ts = options.output_times()
+    knots = np.array([k for k in options.knot_times if 0.0 < k < options.t_end], dtype=float)
+    return (
+        jnp.asarray(ts),
+        jnp.asarray(knots) if knots.size else None,
+        options.rtol,
+        options.atol,
+        options.max_path_error,
+        options.solver,
+        options.max_steps,
+        options.newton_rtol,
+        options.newton_atol,
+        options.scan_kind,
+    )
+
+
+def _continuous_solution(ts: np.ndarray, ys: np.ndarray, code: int, stats: dict) -> RawSolution:
+    finite = np.all(np.isfinite(ys), axis=1)
+    status = ("completed", "diverged", "solver-failed")[int(code)]
+    t_fail = None
+    if status != "completed" or not finite.all():
+        status = "diverged" if status == "completed" else status
+        bad = np.flatnonzero(~finite)
+        t_fail = float(ts[bad[0]]) if bad.size else float(ts[-1])
+    st = {k: int(np.asarray(v)) for k, v in stats.items() if np.ndim(v) == 0}
+    st["result"] = {
+        "completed": "",
+        "diverged": "divergence event",
+        "solver-failed": "step size collapse or step budget exhausted",
+    }[status]
+    return RawSolution(ts, ys, None, None, status, t_fail, st)
 
 
 def simulate_continuous(
@@ -199,34 +313,48 @@ def simulate_continuous(
         Solver settings; ``sample_time`` must be 0.
     """
     y0 = jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
-    ts = options.output_times()
-    knots = np.array([k for k in options.knot_times if 0.0 < k < options.t_end], dtype=float)
-    ys, result, stats, _ = _solve_continuous(
-        controller,
-        y0,
-        jnp.asarray(ts),
-        jnp.asarray(knots) if knots.size else None,
-        options.rtol,
-        options.atol,
-        options.max_path_error,
-        options.solver,
-        options.max_steps,
+    args = _continuous_args(options)
+    ys, result, stats = _solve_continuous(controller, y0, *args)
+    return _continuous_solution(np.asarray(args[0]), np.asarray(ys), result, stats)
+
+
+def simulate_continuous_batch(
+    controllers: list[PathFollowingController],
+    q0s: np.ndarray,
+    z0s: np.ndarray,
+    u0: float,
+    options: SimulationOptions,
+) -> list[RawSolution]:
+    """Many continuous closed loops at once (``jax.vmap`` over the batch).
+
+    The controllers must share their structure (path shape, frame kind, robot model) and
+    may differ in every array: gains, references (offset, approach), initial state.
+    Each member keeps its own adaptive step size; the batch runs until the last finishes.
+
+    Parameters
+    ----------
+    controllers
+        B controllers.
+    q0s : numpy.ndarray, shape (B, n_q)
+    z0s : numpy.ndarray, shape (B, n_z)
+    u0 : float
+    options
+        Shared solver settings.
+    """
+    stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *controllers)
+    y0s = jnp.concatenate(
+        [jnp.asarray(q0s, float), jnp.asarray(z0s, float), jnp.full((len(controllers), 1), u0)],
+        axis=1,
     )
+    args = _continuous_args(options)
+    ys, results, stats = _solve_continuous_batch(stacked, y0s, *args)
+    ts = np.asarray(args[0])
     ys = np.asarray(ys)
-    finite = np.all(np.isfinite(ys), axis=1)
-    status = "completed"
-    t_fail = None
-    if result == diffrax.RESULTS.event_occurred:
-        status = "diverged"
-    elif result != diffrax.RESULTS.successful:
-        status = "solver-failed"
-    if status != "completed" or not finite.all():
-        status = "diverged" if status == "completed" else status
-        bad = np.flatnonzero(~finite)
-        t_fail = float(ts[bad[0]]) if bad.size else float(ts[-1])
-    st = {k: int(np.asarray(v)) for k, v in stats.items() if np.ndim(v) == 0}
-    st["result"] = str(diffrax.RESULTS[result]) if hasattr(diffrax.RESULTS, "__getitem__") else ""
-    return RawSolution(ts, ys, None, None, status, t_fail, st)
+    out = []
+    for i in range(len(controllers)):
+        st = {k: np.asarray(v)[i] for k, v in stats.items() if np.ndim(v) == 1}
+        out.append(_continuous_solution(ts, ys[i], int(np.asarray(results)[i]), st))
+    return out
 
 
 def _rk4(f, y: jax.Array, h: jax.Array) -> jax.Array:
@@ -242,19 +370,16 @@ def _solve_digital(
     controller: PathFollowingController,
     y0: jax.Array,
     n_out: int,
-    per_out: int,
-    n_sub: int,
-    ts_ctrl: float,
+    per_out: jax.Array,
+    n_sub: jax.Array,
+    ts_ctrl: jax.Array,
     backward: bool,
     max_path_error: float,
 ):
     model = controller.model
 
     def plant(y: jax.Array, tau: jax.Array, t: jax.Array) -> jax.Array:
-        q, z, _ = split_state(controller, y)
-        dyn = reduced_dynamics(model, q, z)
-        zdot = jnp.linalg.solve(dyn.Q, dyn.B @ tau - dyn.C @ z - dyn.D)
-        return jnp.concatenate([G_f(model, q) @ z, zdot, controller.reference.udot(t)[None]])
+        return plant_rhs(controller, t, y, tau)
 
     def one_sample(k: jax.Array, carry: tuple):
         y, zr_prev, have_prev, ok, t_fail, _tau, _zrd = carry
@@ -263,21 +388,20 @@ def _solve_digital(
         if backward:
             zr, _ = controller.z_ref(q, u, t)
             zrd = jnp.where(have_prev, (zr - zr_prev) / ts_ctrl, jnp.zeros_like(zr))
-            out = controller.control(t, q, z, u, zdot_ref=zrd)
+            tau, _, _ = controller.torques(t, q, z, u, zdot_ref=zrd)
         else:
-            out = controller.control(t, q, z, u)
-            zr, zrd = out.z_ref, out.zdot_ref
+            tau, zr, zrd = controller.torques(t, q, z, u)
         h = ts_ctrl / n_sub
 
         def sub(i: jax.Array, yy: jax.Array) -> jax.Array:
-            return _rk4(lambda v: plant(v, out.u, t + i * h), yy, h)
+            return _rk4(lambda v: plant(v, tau, t + i * h), yy, h)
 
         y_next = jax.lax.fori_loop(0, n_sub, sub, y)
         good = ok & _acceptable(controller, t + ts_ctrl, y_next, max_path_error)
         t_fail = jnp.where(ok & ~good, t + ts_ctrl, t_fail)
         # Once diverged the state is frozen: the loop then only runs out its (cheap) count.
         y_next = jnp.where(good, y_next, y)
-        return (y_next, zr, jnp.array(True), good, t_fail, out.u, zrd)
+        return (y_next, zr, jnp.array(True), good, t_fail, tau, zrd)
 
     n_z = model.n_z
     init = (
@@ -310,7 +434,7 @@ def _solve_digital(
         jnp.full((n_out, n_z), jnp.nan),
         jnp.full((n_out, n_z), jnp.nan),
     )
-    j, carry, bufs = jax.lax.while_loop(outer_cond, outer_body, (jnp.array(0), init, bufs))
+    _, carry, bufs = jax.lax.while_loop(outer_cond, outer_body, (jnp.array(0), init, bufs))
     return bufs, carry[3], carry[4]
 
 
@@ -333,19 +457,20 @@ def simulate_digital(
     n_out = int(np.floor(options.t_end / out_dt + 1e-9)) + 1
     n_sub = max(1, int(np.ceil(ts_ctrl / options.plant_step - 1e-9)))
     y0 = jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
+    # Sample time and loop counts are traced, so studies over Ts share one compilation.
     (ys, taus, zrds), ok, t_fail = _solve_digital(
         controller,
         y0,
         n_out,
-        per_out,
-        n_sub,
-        ts_ctrl,
+        jnp.asarray(per_out),
+        jnp.asarray(n_sub),
+        jnp.asarray(ts_ctrl),
         options.zdot_ref == "backward-difference",
         options.max_path_error,
     )
     ts = np.arange(n_out) * out_dt
     ok = bool(ok)
-    stats = {"samples": int(round(options.t_end / ts_ctrl)), "plant_substeps": n_sub}
+    stats = {"samples": round(options.t_end / ts_ctrl), "plant_substeps": n_sub}
     return RawSolution(
         ts,
         np.asarray(ys),

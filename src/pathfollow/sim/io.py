@@ -16,24 +16,48 @@ from typing import IO, Any
 
 import numpy as np
 
+#: Permissions of result files: mkstemp's 0600 would make shared results unreadable.
+FILE_MODE = 0o644
+
+
+def _fsync_dir(folder: Path) -> None:
+    # Makes the rename itself durable across a power cut; best effort where the platform
+    # cannot open folders.
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
 
 @contextlib.contextmanager
 def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
 
+    The temporary file is hidden (``.<name>.<random><suffix>.tmp``, in the same folder so
+    the rename is atomic), flushed to disk before the rename, and removed if the body
+    raises anything, including ``KeyboardInterrupt``. Only ``SIGKILL`` or a power cut can
+    leave one behind; ``target`` itself is then still the previous, complete version.
     The temporary name keeps ``suffix`` (e.g. ``".png"``) so writers that pick a format
     from the extension still work.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix + ".tmp", dir=target.parent)
-    os.close(fd)
     tmp_path = Path(tmp)
     try:
+        os.close(fd)
         yield tmp_path
         with open(tmp_path, "rb") as fh:
             os.fsync(fh.fileno())
+        os.chmod(tmp_path, FILE_MODE)
         os.replace(tmp_path, target)
+        _fsync_dir(target.parent)
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()

@@ -14,7 +14,12 @@ def _max_norm(x: np.ndarray) -> float:
 def knot_control_jump(
     t: np.ndarray, controls: np.ndarray, knot_times: Sequence[float], delta_samples: int = 2
 ) -> list[float]:
-    """Per knot ``max_i |u_i(t_k + delta) - u_i(t_k - delta)|``, delta = ``delta_samples`` samples.
+    """Per knot: the largest change of any control across the knot.
+
+    ``max_i max_{|t - t_k| <= delta} |u_i(t) - u_i(t_k - delta)|`` with delta =
+    ``delta_samples`` output samples. The maximum over the window (not only its end) is
+    what catches a spike: with K_d = 500 a velocity-error jump decays in a fraction of a
+    millisecond.
 
     Parameters
     ----------
@@ -25,27 +30,52 @@ def knot_control_jump(
     """
     jumps = []
     for tk in knot_times:
-        i = int(np.searchsorted(t, tk))
+        i = int(np.searchsorted(t, tk - 1e-12))
         lo, hi = i - delta_samples, i + delta_samples
         if lo < 0 or hi >= len(t):
             jumps.append(float("nan"))
             continue
-        jumps.append(float(np.max(np.abs(controls[hi] - controls[lo]))))
+        window = controls[lo : hi + 1]
+        jumps.append(float(np.max(np.abs(window - controls[lo]))))
     return jumps
 
 
 def lyapunov_residual(
-    t: np.ndarray, vdot: np.ndarray, target: np.ndarray, t_min: float = 0.01
+    t: np.ndarray,
+    vdot: np.ndarray,
+    target: np.ndarray,
+    floor: np.ndarray | None = None,
+    t_min: float = 0.01,
+    resolution: float = 1e3,
 ) -> dict[str, float]:
-    """Median and max of ``|Vdot + e_z^T K_d e_z| / (e_z^T K_d e_z)`` for ``t >= t_min`` (eq. 31).
+    """Relative residual ``|Vdot + e_z^T K_d e_z| / (e_z^T K_d e_z)`` for ``t >= t_min`` (eq. 31).
 
-    Samples where ``e_z`` vanishes exactly (no information) are skipped.
+    Parameters
+    ----------
+    t, vdot, target : numpy.ndarray, shape (N,)
+    floor : numpy.ndarray, shape (N,), optional
+        Rounding bound of ``vdot`` (see :func:`pathfollow.sim.outputs.lyapunov_terms`).
+        ``median``/``max`` use the samples where ``|target| > resolution * floor`` (the
+        identity is resolvable in float64 there); ``max_all`` uses every sample.
+
+    Returns
+    -------
+    dict
+        ``median``, ``max``, ``samples`` (resolvable), ``max_all``, ``samples_all``.
     """
-    sel = (t >= t_min) & (np.abs(target) > 0)
-    if not sel.any():
-        return {"median": float("nan"), "max": float("nan"), "samples": 0}
-    rel = np.abs(vdot[sel] - target[sel]) / np.abs(target[sel])
-    return {"median": float(np.median(rel)), "max": float(np.max(rel)), "samples": int(sel.sum())}
+    sel_all = (t >= t_min) & (np.abs(target) > 0)
+    nan = float("nan")
+    if not sel_all.any():
+        return {"median": nan, "max": nan, "samples": 0, "max_all": nan, "samples_all": 0}
+    rel = np.abs(vdot - target) / np.where(target != 0, np.abs(target), 1.0)
+    sel = sel_all if floor is None else sel_all & (np.abs(target) > resolution * floor)
+    return {
+        "median": float(np.median(rel[sel])) if sel.any() else nan,
+        "max": float(np.max(rel[sel])) if sel.any() else nan,
+        "samples": int(sel.sum()),
+        "max_all": float(np.max(rel[sel_all])),
+        "samples_all": int(sel_all.sum()),
+    }
 
 
 def run_metrics(

@@ -28,7 +28,10 @@ def lyapunov_terms(
 
     Returns
     -------
-    vdot, target : jax.Array, shape ()
+    vdot, target, floor : jax.Array, shape ()
+        ``floor`` bounds the rounding error of ``vdot``: ``Q* edot_z`` is a difference of
+        terms of size ``|B* u| + |C* z| + |D*| + |Q* zdot_ref|`` (gravity alone is tens of
+        newtons), so where ``e_z`` is tiny the identity cannot be resolved in float64.
     """
     model = controller.model
 
@@ -40,7 +43,9 @@ def lyapunov_terms(
     e_z = z - z_ref
     q_ezdot = dyn.B @ tau - dyn.C @ z - dyn.D - Q @ zdot_ref
     vdot = e_z @ q_ezdot + 0.5 * e_z @ qdot_star @ e_z
-    return vdot, -e_z @ (controller.gains.Kd * e_z)
+    size = sum(jnp.sum(jnp.abs(v)) for v in (dyn.B @ tau, dyn.C @ z, dyn.D, Q @ zdot_ref))
+    floor = 8.0 * jnp.finfo(e_z.dtype).eps * jnp.sum(jnp.abs(e_z)) * size
+    return vdot, -e_z @ (controller.gains.Kd * e_z), floor
 
 
 @eqx.filter_jit
@@ -52,7 +57,7 @@ def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array,
         else:
             out = controller.control(t, q, z, u, zdot_ref=zrd_given)
         tau = out.u if tau_given is None else tau_given
-        vdot, target = lyapunov_terms(controller, q, z, tau, out.z_ref, out.zdot_ref)
+        vdot, target, floor = lyapunov_terms(controller, q, z, tau, out.z_ref, out.zdot_ref)
         Q = out.dyn[0]
         return {
             "controls": tau,
@@ -66,6 +71,7 @@ def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array,
             "rates": out.proj.frame.rates,
             "lyapunov_vdot": vdot,
             "lyapunov_target": target,
+            "lyapunov_floor": floor,
             "lambda_min_Q": jnp.linalg.eigvalsh(Q)[0],
             "sigma_min_L": jnp.linalg.svd(out.proj.L, compute_uv=False)[-1],
         }
@@ -86,7 +92,7 @@ def evaluate_outputs(
         ``t (N)``, ``q (N,n_q)``, ``z (N,n_z)``, ``path_param (N)``, ``controls``, ``z_ref``,
         ``zdot_ref`` (N,n_z), ``d``, ``d_des``, ``p``, ``r`` (N,3), ``S`` (N,3,3),
         ``curvature``, ``torsion`` (N; Bishop: k1, k2), ``lyapunov_vdot``,
-        ``lyapunov_target``, ``lambda_min_Q``, ``sigma_min_L`` (N).
+        ``lyapunov_target``, ``lyapunov_floor``, ``lambda_min_Q``, ``sigma_min_L`` (N).
     """
     finite = np.all(np.isfinite(raw.ys), axis=1)
     n = int(np.argmin(finite)) if not finite.all() else finite.size

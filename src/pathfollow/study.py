@@ -1,0 +1,178 @@
+"""The knot-spike study: what makes the controls spike at the knots of a C2 path.
+
+With the exact ``zdot_ref`` the torsion jump of a C2 (k = 3) path enters the law only
+through ``F = -sdot (e1 + W d)``, i.e. through ``tau d2`` and ``tau d3``: on the path
+(d = 0) the controls stay continuous. This study measures the knot control jump
+
+* against the desired offset ``|d|`` (continuous controller, exact ``zdot_ref``), and
+* against the sample time ``Ts`` of a digital controller with a backward-difference
+  ``zdot_ref`` (the jump of ``z_ref`` becomes a spike of height ~ ``Q* dz_ref / Ts``),
+
+for the Frenet frame on the C2 (k = 3) and C3 (k = 4) paths and the Bishop frame on the
+C2 path. Each run covers the approach and the first knot of its path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from rich.console import Console
+
+from pathfollow.runner import Setup, prepare
+from pathfollow.scenario import load_scenario
+from pathfollow.sim.closed_loop import simulate_continuous_batch, simulate_digital
+from pathfollow.sim.io import write_json_atomic, write_text_atomic
+from pathfollow.sim.metrics import knot_control_jump
+from pathfollow.sim.outputs import evaluate_outputs
+
+CASES: tuple[tuple[str, str], ...] = (
+    ("Frenet k=3", "paper-k3-offset"),
+    ("Frenet k=4", "paper-k4-offset"),
+    ("Bishop k=3", "paper-k3-bishop-offset"),
+)
+OFFSET_DIRECTION = np.array([0.0, 1.0, 1.0]) / np.sqrt(2.0)
+OFFSETS: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1)
+SAMPLE_TIMES: tuple[float, ...] = (100e-6, 50e-6, 25e-6)
+
+
+def _first_knot_setup(name: str, margin: float = 0.5) -> tuple[Setup, float]:
+    setup = prepare(load_scenario(name))
+    first = float(setup.knot_times[0])
+    opts = dataclasses.replace(setup.options, t_end=first + margin)
+    return dataclasses.replace(setup, options=opts), first
+
+
+def _with_offset(setup: Setup, offset: np.ndarray):
+    return eqx.tree_at(lambda c: c.reference.offset, setup.controller, jnp.asarray(offset))
+
+
+def _continuous_rows(
+    label: str, setup: Setup, knot_t: float, offsets: tuple[float, ...]
+) -> list[dict]:
+    ctrls = [_with_offset(setup, s * OFFSET_DIRECTION) for s in offsets]
+    n = len(ctrls)
+    raws = simulate_continuous_batch(
+        ctrls, np.tile(setup.q0, (n, 1)), np.tile(setup.z0, (n, 1)), setup.u0, setup.options
+    )
+    rows = []
+    after = setup.controller.reference.approach_time() + 1.0
+    for s, ctrl, raw in zip(offsets, ctrls, raws, strict=True):
+        tr = evaluate_outputs(ctrl, raw)
+        err = np.linalg.norm(tr["d"] - tr["d_des"], axis=1)
+        rows.append(
+            {
+                "case": label,
+                "controller": "continuous, exact",
+                "offset_m": float(s),
+                "sample_time_s": 0.0,
+                "knot_time_s": knot_t,
+                "knot_jump": knot_control_jump(tr["t"], tr["controls"], [knot_t])[0],
+                "max_path_error_after_approach": float(np.max(err[tr["t"] >= after])),
+                "completed": raw.status == "completed",
+                "steps": int(raw.stats.get("num_steps", 0)),
+            }
+        )
+    return rows
+
+
+def _digital_rows(
+    label: str, setup: Setup, knot_t: float, sample_times: tuple[float, ...], offset: float
+) -> list[dict]:
+    ctrl = _with_offset(setup, offset * OFFSET_DIRECTION)
+    rows = []
+    for ts in sample_times:
+        opts = dataclasses.replace(
+            setup.options,
+            sample_time=ts,
+            output_rate=1.0 / ts,
+            zdot_ref="backward-difference",
+        )
+        raw = simulate_digital(ctrl, setup.q0, setup.z0, setup.u0, opts)
+        n = (
+            int(np.argmin(np.all(np.isfinite(raw.ys), axis=1)))
+            if not np.all(np.isfinite(raw.ys))
+            else len(raw.ts)
+        )
+        jump = knot_control_jump(raw.ts[:n], raw.controls[:n], [knot_t])[0]
+        rows.append(
+            {
+                "case": label,
+                "controller": "digital, backward difference",
+                "offset_m": float(offset),
+                "sample_time_s": ts,
+                "knot_time_s": knot_t,
+                "knot_jump": jump,
+                "max_path_error_after_approach": None,
+                "completed": raw.status == "completed",
+                "steps": int(raw.stats.get("samples", 0)),
+            }
+        )
+    return rows
+
+
+def knot_spike_study(
+    out: Path,
+    console: Console | None = None,
+    offsets: tuple[float, ...] = OFFSETS,
+    sample_times: tuple[float, ...] = SAMPLE_TIMES,
+    digital_offset: float = 0.05,
+) -> dict[str, Any]:
+    """Run the study, write ``knot-spikes.json``, ``knot-spikes.md`` and the figure.
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per run), ``markdown`` (the table and the reading of it).
+    """
+    console = console or Console(stderr=True)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    for label, name in CASES:
+        setup, knot_t = _first_knot_setup(name)
+        with console.status(f"knot spikes: {label}, continuous, offsets {list(offsets)} m"):
+            rows += _continuous_rows(label, setup, knot_t, offsets)
+        with console.status(
+            f"knot spikes: {label}, digital, Ts = {[f'{t * 1e6:g} µs' for t in sample_times]}"
+        ):
+            rows += _digital_rows(label, setup, knot_t, sample_times, digital_offset)
+        console.print(f"  {label}: done ({time.perf_counter() - t0:.0f} s)")
+    md = _markdown(rows)
+    write_json_atomic(out / "knot-spikes.json", {"rows": rows})
+    write_text_atomic(out / "knot-spikes.md", md + "\n")
+    from pathfollow.viz.study_figures import knot_spike_figure
+
+    knot_spike_figure(rows, out / "knot-spikes.png")
+    return {"rows": rows, "markdown": md}
+
+
+def _markdown(rows: list[dict]) -> str:
+    def g(x: Any) -> str:
+        return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.3g}"
+
+    lines = [
+        "| case | controller | offset ‖d‖ [m] | Ts [µs] | knot jump "
+        "| max ‖d − d_d‖ after approach [m] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['case']} | {r['controller']} | {g(r['offset_m'])} | "
+            f"{g(r['sample_time_s'] * 1e6) if r['sample_time_s'] else '–'} | {g(r['knot_jump'])}"
+            f"{'' if r['completed'] else ' (run failed)'} "
+            f"| {g(r['max_path_error_after_approach'])} |"
+        )
+    lines += [
+        "",
+        "Knot jump: the largest change of any control (N·m or N) within ±2 output "
+        "samples of the first knot crossing; offsets along (0, 1, 1)/√2 in the path frame.",
+        "",
+        "![knot spikes](knot-spikes.png)",
+    ]
+    return "\n".join(lines)
