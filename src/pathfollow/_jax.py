@@ -5,7 +5,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import jax
+# XLA:CPU's multi-threaded Eigen pool can wedge when a large vmapped computation is
+# materialised (every worker parked in WaitForWork, the caller blocked for ever; seen here
+# on jaxlib 0.10.2 in the trajectory evaluation, and reported upstream by others). The
+# flag must be in place before the CPU backend starts, i.e. before the first computation.
+_FLAG = "--xla_cpu_multi_thread_eigen=false"
+if _FLAG not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
+
+import jax  # noqa: E402
 
 # Float64 must be on before any array is created: the controller's errors live near 1e-10.
 jax.config.update("jax_enable_x64", True)

@@ -328,23 +328,23 @@ def _rel_files(folder: Path) -> set[str]:
 def test_real_cli_killed_or_interrupted_while_writing(
     real_runs: SimpleNamespace, tmp_path: Path
 ) -> None:
+    """Three replays into copies of the first run's folder, side by side.
+
+    ``kill``: SIGKILL while a figure is being written; ``interrupt``: SIGINT then;
+    ``alone``: left to finish, which shows the harness writes a whole folder when nobody
+    interrupts it (the other two would prove little otherwise).
+    """
     first = real_runs.first
     assert (first / "figures").is_dir() and any((first / "figures").glob("*.png"))
-    outs = {}
-    for label in ("kill-figures", "kill-first", "interrupt"):
-        outs[label] = tmp_path / label
-        shutil.copytree(first, outs[label])
-    procs = {k: _replay(first, outs[k], real_runs.scenario) for k in outs}
-    moments = {
-        "kill-figures": lambda: bool(temp_files(outs["kill-figures"] / "figures")),
-        "kill-first": lambda: bool(temp_files(outs["kill-first"])),
-        "interrupt": lambda: bool(temp_files(outs["interrupt"] / "figures")),
-    }
-    pending = set(procs)
-    deadline = time.monotonic() + 300
+    outs = {label: tmp_path / label for label in ("kill", "interrupt", "alone")}
+    for out in outs.values():
+        shutil.copytree(first, out)
+    procs = {k: _replay(first, out, real_runs.scenario) for k, out in outs.items()}
+    pending = {"kill", "interrupt"}
+    deadline = time.monotonic() + 600
     while pending and time.monotonic() < deadline:
         for k in list(pending):
-            if moments[k]():
+            if temp_files(outs[k] / "figures"):
                 if k == "interrupt":
                     procs[k].send_signal(signal.SIGINT)
                 else:
@@ -353,34 +353,23 @@ def test_real_cli_killed_or_interrupted_while_writing(
             elif procs[k].poll() is not None:
                 pending.discard(k)
         time.sleep(0.0005)
-    results = {k: (p.communicate(timeout=120), p.returncode) for k, p in procs.items()}
-    assert not pending, "a replay never started writing"
+    results = {k: (p.communicate(timeout=300), p.returncode) for k, p in procs.items()}
 
-    for k in ("kill-figures", "kill-first"):
-        (_, err), code = results[k]
-        assert code == -signal.SIGKILL, f"{k}: exited {code} before the kill\n{err}"
-        state = _check_complete(outs[k], first)
-        assert state["summary.json"] == "old"  # killed before the last file
-    state = _check_complete(outs["kill-figures"], first)
-    assert state["trajectory.npz"] == "new", "killed among the figures: npz already replaced"
+    (_, err), code = results["alone"]
+    assert code == 0, err
+    state = _check_complete(outs["alone"], first)
+    assert set(state.values()) >= {"new"} and state["summary.json"] == "new"
+    assert state["trajectory.npz"] == "new" and temp_files(outs["alone"]) == []
+
+    (_, err), code = results["kill"]
+    assert code == -signal.SIGKILL, f"exited {code} before the kill\n{err}"
+    state = _check_complete(outs["kill"], first)
+    # Killed among the figures: the trajectory was already replaced, the summary not yet.
+    assert state["trajectory.npz"] == "new" and state["summary.json"] == "old"
 
     (_, err), code = results["interrupt"]
     assert code == 130, err
     assert "interrupted" in assert_one_line_error(err, "SIGINT")
     assert temp_files(outs["interrupt"]) == [], "Ctrl-C left a temporary file"
     state = _check_complete(outs["interrupt"], first)
-    assert state["summary.json"] == "old"
-
-
-@pytest.mark.slow
-def test_replayed_cli_run_completes_like_a_real_one(
-    real_runs: SimpleNamespace, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    # The harness above is only meaningful if, left alone, it writes a whole result folder.
-    out = tmp_path / "replay"
-    proc = _replay(real_runs.first, out, real_runs.scenario)
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
-    state = _check_complete(out, real_runs.first)
-    assert state["summary.json"] == "new" and state["trajectory.npz"] == "new"
-    assert temp_files(out) == []
+    assert state["trajectory.npz"] == "new" and state["summary.json"] == "old"

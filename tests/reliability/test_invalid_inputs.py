@@ -419,3 +419,28 @@ def test_real_entry_point_geometry_error(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert 'frame = "bishop"' in assert_one_line_error(proc.stderr, "path.frame")
     assert listing(tmp_path) == {"scenario.toml": file.stat().st_size}
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="cli/path_cmd.py checks --out itself (only 'is a file'); it should call "
+    "cli.run_cmd.check_out_dir. Reported to the lead; remove this mark once it does.",
+)
+@pytest.mark.parametrize("where", ["under-a-file", "not-writable"])
+def test_path_command_refuses_a_bad_out_folder(
+    where: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "blocker.txt"
+    blocker.write_text("not a folder")
+    if where == "under-a-file":
+        out = blocker / "sub"
+    elif os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        out = locked / "out"
+    else:
+        out = Path("/proc/pathfollow-reliability-test")
+    code, _, err = run_cli(["path", "paper-k3", "--samples", "11", "--out", str(out)], capsys)
+    assert code == 2, err
+    assert_one_line_error(err, "--out")

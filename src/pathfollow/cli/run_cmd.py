@@ -60,6 +60,32 @@ def _fmt(x: object) -> str:
     return str(x)
 
 
+def simulate_with_progress(setup, label: str):
+    """Simulate ``setup`` with a rich progress bar over simulated time (compilation first)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from pathfollow.runner import simulate
+    from pathfollow.sim.progress import progress_sink
+
+    opts = setup.options
+    kind = f"digital, Ts = {opts.sample_time:g} s" if opts.sample_time else "continuous"
+    with Progress(
+        TextColumn(f"[bold]{label}[/] ({kind})"),
+        BarColumn(),
+        TextColumn("{task.fields[sim]:>6.2f} / {task.total:g} s simulated"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("run", total=opts.t_end, sim=0.0)
+
+        def sink(fraction: float) -> None:
+            bar.update(task, completed=fraction * opts.t_end, sim=fraction * opts.t_end)
+
+        with progress_sink(sink):
+            return simulate(setup)
+
+
 def run_one(scenario_ref: str, out: Path | None, figures: bool, animation: bool):
     """Load, validate, simulate and write one scenario; returns the RunResult.
 
@@ -71,19 +97,14 @@ def run_one(scenario_ref: str, out: Path | None, figures: bool, animation: bool)
         The run failed; its partial trajectory and summary are written first.
     """
     from pathfollow import _jax
-    from pathfollow.runner import prepare, simulate, write_results
+    from pathfollow.runner import prepare, write_results
     from pathfollow.scenario import load_scenario
 
     scenario = load_scenario(scenario_ref)
     out = check_out_dir(out or Path("results") / scenario.name)
     setup = prepare(scenario)
     _jax.enable_compilation_cache()
-    ts = setup.options.sample_time
-    mode = f"digital, Ts = {ts:g} s" if ts else "continuous"
-    with console.status(
-        f"[bold]{scenario.name}[/]: compiling and simulating {setup.options.t_end:g} s ({mode})"
-    ):
-        result = simulate(setup)
+    result = simulate_with_progress(setup, scenario.name)
     with console.status(f"[bold]{scenario.name}[/]: writing results to {out}"):
         write_results(result, out, figures=figures, animation=animation)
     s = result.summary

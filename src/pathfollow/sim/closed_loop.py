@@ -32,6 +32,7 @@ from pathfollow.robot.reduction import (
     reduced_input_matrix,
     reduced_mass_matrix,
 )
+from pathfollow.sim.progress import SinkProgressMeter, report
 from pathfollow.small_linalg import cholesky_solve, mv
 
 SOLVERS: dict[str, type] = {
@@ -240,6 +241,7 @@ def _continuous_impl(
         event=diffrax.Event(diverged),
         max_steps=max_steps,
         throw=False,
+        progress_meter=SinkProgressMeter(minimum_increase=0.01),
     )
     # 0 success, 1 divergence event, 2 solver failure: plain integers survive jax.vmap.
     code = jnp.where(
@@ -424,6 +426,12 @@ def _solve_digital(
         y_start = carry[0]
         carry = jax.lax.fori_loop(j * per_out, (j + 1) * per_out, one_sample, carry)
         # Record the state at the start of the output interval with the torque held there.
+        # A host callback every ~1 % of the run drives the progress bar.
+        jax.lax.cond(
+            j % jnp.maximum(1, n_out // 100) == 0,
+            lambda: jax.debug.callback(report, j / n_out),
+            lambda: None,
+        )
         ys = ys.at[j].set(y_start)
         taus = taus.at[j].set(carry[5])
         zrds = zrds.at[j].set(carry[6])

@@ -46,7 +46,7 @@ def lyapunov_residual(
     target: np.ndarray,
     floor: np.ndarray | None = None,
     t_min: float = 0.01,
-    resolution: float = 1e3,
+    resolution: float = 1e7,
 ) -> dict[str, float]:
     """Relative residual ``|Vdot + e_z^T K_d e_z| / (e_z^T K_d e_z)`` for ``t >= t_min`` (eq. 31).
 
@@ -55,8 +55,11 @@ def lyapunov_residual(
     t, vdot, target : numpy.ndarray, shape (N,)
     floor : numpy.ndarray, shape (N,), optional
         Rounding bound of ``vdot`` (see :func:`pathfollow.sim.outputs.lyapunov_terms`).
-        ``median``/``max`` use the samples where ``|target| > resolution * floor`` (the
-        identity is resolvable in float64 there); ``max_all`` uses every sample.
+        ``median``/``max`` use the samples where ``|target| > resolution * floor``: there
+        float64 resolves the identity to ``1 / resolution`` (1e-7), an order below the
+        1e-6 it is held to; ``max_all`` uses every sample. The rounding error relative to
+        ``|target|`` is about ``eps |B* u| / (k_d |e_z|)``, so with gravity loads of tens of
+        newtons only ``|e_z| >~ 1e-9`` can be checked.
 
     Returns
     -------

@@ -44,7 +44,7 @@ def lyapunov_terms(
     q_ezdot = dyn.B @ tau - dyn.C @ z - dyn.D - Q @ zdot_ref
     vdot = e_z @ q_ezdot + 0.5 * e_z @ qdot_star @ e_z
     size = sum(jnp.sum(jnp.abs(v)) for v in (dyn.B @ tau, dyn.C @ z, dyn.D, Q @ zdot_ref))
-    floor = 8.0 * jnp.finfo(e_z.dtype).eps * jnp.sum(jnp.abs(e_z)) * size
+    floor = jnp.finfo(e_z.dtype).eps * jnp.sum(jnp.abs(e_z)) * size
     return vdot, -e_z @ (controller.gains.Kd * e_z), floor
 
 
