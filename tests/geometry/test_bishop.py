@@ -162,7 +162,7 @@ def test_angle_to_frenet_integrates_minus_torsion(degree):
         lo, hi = u[i - 1], u[i]
         cumulative[i] = cumulative[i - 1] + quad(tau_ds, lo, hi, epsabs=1e-14, epsrel=1e-13)[0]
     err = np.abs((theta - theta[0]) + cumulative).max()
-    assert err < 1e-9, err
+    assert err < 1e-11, err  # measured ~5e-15 (angle) and ~2e-14 (ODE)
     assert np.ptp(theta) > 0.5  # the test has teeth: the frames really rotate apart
     kappa, _ = curvature_torsion(path, u)
     np.testing.assert_allclose(fr["rates"][:, 0], kappa * np.cos(theta), atol=1e-12)
@@ -195,7 +195,7 @@ def test_matches_an_independent_ode_solution(framed):
     checks = grid
     fr = sample_frames(fp, np.array(checks))
     err = np.abs(fr["S"][:, :, 1] - np.array(expected)).max()
-    assert err < 1e-9, err
+    assert err < 1e-11, err  # measured ~5e-15 (angle) and ~2e-14 (ODE)
 
 
 def test_continuous_at_the_knots_of_a_c2_path_where_frenet_jumps():

@@ -69,14 +69,37 @@ points = st.lists(
 changes = st.lists(
     st.tuples(keys, st.one_of(st.just(DELETE), values, points)), min_size=1, max_size=4
 )
-#: Mild changes: known keys, plausible numbers; they reach prepare's cross-field checks.
+#: Plausible changes: numeric fields set to values near their valid ranges (edges and
+#: combinations included), which reach prepare's cross-field checks and often pass them.
+positive = st.floats(1e-6, 1e4)
+plausible_values = {
+    "path.degree": st.integers(0, 8),
+    "path.height": st.floats(-2, 2),
+    "robot.params.wheel_radius": st.floats(-0.1, 1),
+    "robot.params.platform_mass": positive,
+    "robot.params.link3_length": st.floats(0, 3),
+    "robot.params.gravity": st.floats(-1, 20),
+    "reference.udot": st.floats(1e-12, 5),
+    "reference.approach.duration": st.floats(0, 10),
+    "reference.offset": st.lists(st.floats(-1, 1), min_size=2, max_size=4),
+    "controller.Kk": st.one_of(positive, st.lists(positive, min_size=1, max_size=4)),
+    "controller.Kd": st.one_of(positive, st.lists(positive, min_size=4, max_size=6)),
+    "controller.damping": st.floats(-1, 10),
+    "controller.sample_time": st.sampled_from([0.0, 1e-4, 1e-3, 5e-3, 0.01]),
+    "simulation.output_rate": st.floats(1, 5000),
+    "simulation.rtol": st.floats(1e-14, 1.5),
+    "simulation.atol": st.floats(1e-14, 1e-2),
+    "simulation.t_end": st.floats(1e-4, 5),
+    "simulation.plant_step": st.floats(1e-9, 1e-2),
+    "simulation.max_path_error": st.floats(0, 20),
+    "robot.q0": st.lists(st.floats(-4, 4), min_size=5, max_size=7),
+}
 mild_changes = st.lists(
-    st.tuples(
-        st.sampled_from(KNOWN_KEYS),
-        st.one_of(st.floats(-2, 50), st.integers(0, 12), st.lists(st.floats(-2, 50), max_size=6)),
+    st.sampled_from(sorted(plausible_values)).flatmap(
+        lambda key: plausible_values[key].map(lambda v, key=key: (key, v))
     ),
     min_size=1,
-    max_size=2,
+    max_size=3,
 )
 bases = st.sampled_from([BASE, PLANAR_STRAIGHT])
 
@@ -112,7 +135,7 @@ def _write(folder: str, content: bytes) -> Path:
     return file
 
 
-@fuzz(80)
+@fuzz(100)
 @given(documents)
 def test_load_and_prepare_succeed_or_raise_input_error(content: bytes) -> None:
     with tempfile.TemporaryDirectory() as folder:

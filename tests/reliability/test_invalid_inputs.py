@@ -421,11 +421,6 @@ def test_real_entry_point_geometry_error(tmp_path: Path) -> None:
     assert listing(tmp_path) == {"scenario.toml": file.stat().st_size}
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli/path_cmd.py checks --out itself (only 'is a file'); it should call "
-    "cli.run_cmd.check_out_dir. Reported to the lead; remove this mark once it does.",
-)
 @pytest.mark.parametrize("where", ["under-a-file", "not-writable"])
 def test_path_command_refuses_a_bad_out_folder(
     where: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]

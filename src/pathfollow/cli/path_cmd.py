@@ -374,8 +374,9 @@ def path_command(
     spec = replace(spec, **overrides)
     path, kind = _build(spec)
     out_dir = Path("results") / spec.name / "geometry" if out is None else out
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out", f"'{out_dir}' exists and is not a folder")
+    from pathfollow.cli.run_cmd import check_out_dir
+
+    check_out_dir(out_dir)
 
     arc = ArcLength(path)
     report = analyze_continuity(path)

@@ -29,9 +29,11 @@ Chebyshev series ``v(u)`` (Clenshaw's recurrence, no loop over pieces), and take
 ``S`` is then orthonormal with ``det S = 1`` to rounding, and ``T' = upsilon (k1 N1 + k2 N2)``
 and ``<N1', T> = -upsilon k1`` hold *exactly* (they are identities of this construction).
 The only approximation is the twist ``<N1', N2>``, which is zero for the true frame and
-here is the derivative error of the Chebyshev fit: about 1e-13 per unit u on the paper's
-path (relative to ``|T'| ~ 1``). ``S`` is a polynomial-rational, hence C-infinity, function of
-``u`` inside each piece, so ``jax.jvp`` gives the exact derivative of what is evaluated.
+here is the derivative error of the Chebyshev fit: below 2e-13 per unit u on the paper's
+paths (where ``|upsilon W|`` is about 1.5), and below ~1e-11 of ``|upsilon W|`` on random
+paths of degree 1-5 (largest at piece ends, where the Chebyshev derivative amplifies
+rounding most). ``S`` is a rational, hence C-infinity, function of ``u`` inside each piece,
+so ``jax.jvp`` gives the exact derivative of what is evaluated.
 
 Initial normal (**[choice]**, deterministic). By default ``N2(a)`` is the world "up" axis
 ``e_z`` projected onto the plane normal to ``T(a)``, i.e. ``N1(a) = unit(e_z x T(a))``
@@ -78,8 +80,8 @@ def curvature_vector(r1: jax.Array, r2: jax.Array) -> jax.Array:
 def _clenshaw(coef: jax.Array, x: jax.Array) -> jax.Array:
     """``sum_m coef[m] T_m(x)`` by Clenshaw's recurrence; coef shape (n + 1, 3) -> (3,).
 
-    Unrolled over the (static) degree: on XLA's CPU backend this is several times faster
-    than stacking the basis ``T_m(x)`` and contracting it with ``coef``.
+    Unrolled over the (static) degree: on XLA's CPU backend this measured faster than
+    stacking the basis ``T_m(x)`` and contracting it with ``coef``, or a ``lax.scan``.
     """
     b1 = jnp.zeros_like(coef[0])
     b2 = b1

@@ -1,0 +1,253 @@
+"""A compiled, allocation-light controller step for a real control loop (e.g. 1 kHz).
+
+:class:`RealTimeController` wraps a :class:`~pathfollow.control.controller.PathFollowingController`
+into one ahead-of-time compiled XLA executable per mode: numpy state in, numpy torques
+out, the same torques as the simulation's controller (``controller.torques``, which
+equals ``controller.control(...).u``).
+
+Per-call cost
+-------------
+One call of :meth:`RealTimeController.step` is
+
+1. packing ``(q, z, u, t)`` into one float64 vector (``numpy.concatenate``, ~1 us);
+2. JAX's C++ dispatch of the compiled executable: argument check, wrapping the numpy
+   buffer, launching the XLA:CPU thunk sequence, and turning the result into numpy
+   (~6-7 us for a trivial executable of the same signature on the development machine);
+3. the arithmetic of the law itself: projection, pseudo-inverse, the exact ``zdot_ref``
+   (one ``jax.jvp`` through the frame's third derivatives), ``Q*``, the Coriolis product,
+   gravity and one 5x5 solve, about a hundred small XLA kernels (~20 us; the Coriolis
+   product and ``zdot_ref`` are most of it).
+
+JAX's default *asynchronous* CPU dispatch hands every execution to a worker thread and
+wakes the caller when it is done; for a computation this small the two thread hand-offs
+cost more than the arithmetic (the median call doubles, with a long tail under load).
+Call :func:`use_synchronous_dispatch` at the start of the control process, before any JAX
+computation, so executions run inline on the calling thread.
+``benchmarks/run.py --only step_api`` measures all three parts on the machine at hand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pathfollow.control.controller import ZDOT_REF_MODES, PathFollowingController
+from pathfollow.errors import InputError
+
+
+def use_synchronous_dispatch() -> bool:
+    """Run JAX CPU computations inline on the calling thread (lowest per-call latency).
+
+    Must be called before the first JAX computation of the process: the setting is read
+    once, when JAX creates its CPU client.
+
+    Returns
+    -------
+    bool
+        True if the setting takes effect; False if the CPU client already exists (then
+        dispatch stays as it was for the life of the process).
+    """
+    from jax._src import xla_bridge
+
+    # Private, but the only way to tell whether the client (and with it the dispatch
+    # mode) is already fixed; if JAX moves it, assume the worst and say so.
+    backends = getattr(xla_bridge, "_backends", None)
+    started = backends is None or bool(backends)
+    jax.config.update("jax_cpu_enable_async_dispatch", False)
+    return not started
+
+
+def synchronous_dispatch_requested() -> bool:
+    """Whether ``jax_cpu_enable_async_dispatch`` is off (see :func:`use_synchronous_dispatch`)."""
+    from jax._src import xla_bridge
+
+    flag = getattr(xla_bridge, "_CPU_ENABLE_ASYNC_DISPATCH", None)
+    return flag is not None and not flag.value
+
+
+class RealTimeController:
+    """The controller as one compiled function: ``step(q, z, u, t) -> torques``.
+
+    Parameters
+    ----------
+    controller
+        The controller; its arrays (gains, path, references) are compiled in as
+        constants, so build a new instance after changing any of them.
+    zdot_ref
+        ``"exact"``: ``zdot_ref`` is the exact total derivative (as in the continuous
+        simulation). ``"backward-difference"``: ``(z_ref(t_k) - z_ref(t_{k-1})) / Ts``
+        from the previous call's ``z_ref``, zero on the first call after construction or
+        :meth:`reset` (as in the digital simulation).
+    sample_time
+        ``Ts`` in seconds; required (> 0) for ``"backward-difference"``, which divides by
+        it rather than by the measured time between calls, like the simulation.
+
+    Notes
+    -----
+    Compilation happens in the constructor (a few seconds, or less with the persistent
+    compilation cache, see :func:`pathfollow._jax.enable_compilation_cache`). A call
+    never recompiles. The instance keeps the previous sample's ``z_ref`` in
+    ``"backward-difference"`` mode, so use one instance per control loop and thread.
+    """
+
+    def __init__(
+        self,
+        controller: PathFollowingController,
+        zdot_ref: str = "exact",
+        sample_time: float = 0.0,
+    ) -> None:
+        if zdot_ref not in ZDOT_REF_MODES:
+            raise InputError(
+                "zdot_ref", f"must be one of {', '.join(ZDOT_REF_MODES)}; got {zdot_ref!r}"
+            )
+        ts = float(sample_time)
+        if not np.isfinite(ts) or ts < 0:
+            raise InputError("sample_time", f"must be a finite number >= 0 s, got {sample_time!r}")
+        if zdot_ref == "backward-difference" and ts == 0:
+            raise InputError(
+                "sample_time",
+                "'backward-difference' divides by the sample time; give sample_time > 0 (s)",
+            )
+        self._controller = controller
+        self._mode = zdot_ref
+        self._sample_time = ts
+        self._n_q = int(controller.model.n_q)
+        self._n_z = int(controller.model.n_z)
+        n_state = self._n_q + self._n_z + 1
+        # Backward difference: the previous z_ref, a has-previous flag and Ts ride along
+        # in the same input vector, so a call is still one buffer in, one buffer out.
+        self._n_in = n_state + 1 + (self._n_z + 2 if self._backward else 0)
+        self._compiled = _compile(self._make_law(), self._n_in)
+        self._x = np.zeros(self._n_in)
+        self._last = np.zeros(3 * self._n_z)
+        self.reset()
+
+    @property
+    def _backward(self) -> bool:
+        return self._mode == "backward-difference"
+
+    def _make_law(self) -> Callable[[jax.Array], jax.Array]:
+        c = self._controller
+        n_q, n_z = self._n_q, self._n_z
+
+        def law(x: jax.Array) -> jax.Array:
+            q, z, u, t = x[:n_q], x[n_q : n_q + n_z], x[n_q + n_z], x[n_q + n_z + 1]
+            if not self._backward:
+                tau, zr, zrd = c.torques(t, q, z, u)
+            else:
+                base = n_q + n_z + 2
+                zr_prev, have_prev, ts = x[base : base + n_z], x[base + n_z], x[base + n_z + 1]
+                # The same expression as the digital simulation (sim/closed_loop.py).
+                zr, _ = c.z_ref(q, u, t)
+                zrd = jnp.where(have_prev > 0, (zr - zr_prev) / ts, jnp.zeros_like(zr))
+                tau, zr, zrd = c.torques(t, q, z, u, zdot_ref=zrd)
+            return jnp.concatenate([tau, zr, zrd])
+
+        return law
+
+    @property
+    def controller(self) -> PathFollowingController:
+        """The wrapped controller."""
+        return self._controller
+
+    @property
+    def zdot_ref_mode(self) -> str:
+        """``"exact"`` or ``"backward-difference"``."""
+        return self._mode
+
+    @property
+    def sample_time(self) -> float:
+        """``Ts`` in seconds (0 in exact mode unless given)."""
+        return self._sample_time
+
+    @property
+    def state_size(self) -> int:
+        """Length of the state ``(q, z, u)`` taken by :meth:`step_state`."""
+        return self._n_q + self._n_z + 1
+
+    @property
+    def z_ref(self) -> np.ndarray:
+        """``z_ref`` of the last call, shape (n_z,)."""
+        return self._last[self._n_z : 2 * self._n_z].copy()
+
+    @property
+    def zdot_ref(self) -> np.ndarray:
+        """``zdot_ref`` used by the last call, shape (n_z,)."""
+        return self._last[2 * self._n_z :].copy()
+
+    def reset(self) -> None:
+        """Forget the previous sample: the next backward-difference call uses ``zdot_ref = 0``."""
+        self._x[:] = 0.0
+        if self._backward:
+            self._x[-1] = self._sample_time
+
+    def step(
+        self, q: np.ndarray, z: np.ndarray, u: float, t: float
+    ) -> np.ndarray:
+        """Torques for the state ``(q, z)`` at path parameter ``u`` and time ``t``.
+
+        Parameters
+        ----------
+        q : array_like, shape (n_q,)
+            Configuration.
+        z : array_like, shape (n_z,)
+            Auxiliary velocities.
+        u : float
+            Path parameter of the frame origin.
+        t : float
+            Time (s) of the references ``d_d(t)``, ``udot(t)``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_z,)
+            Torques/forces (eq. 27), a fresh writable array.
+        """
+        x = self._x
+        n_q, n_z = self._n_q, self._n_z
+        # len() rather than a shape check: it costs ~50 ns and also rejects scalars, which
+        # slice assignment would silently broadcast.
+        try:
+            ok = len(q) == n_q and len(z) == n_z
+        except TypeError:
+            ok = False
+        if not ok:
+            raise InputError(
+                "state", f"q needs {n_q} values and z {n_z}, got {np.shape(q)} and {np.shape(z)}"
+            )
+        x[:n_q] = q
+        x[n_q : n_q + n_z] = z
+        x[n_q + n_z] = u
+        x[n_q + n_z + 1] = t
+        return self._call(x)
+
+    def step_state(self, state: np.ndarray, t: float) -> np.ndarray:
+        """:meth:`step` with the simulation's state vector ``y = (q, z, u)``, shape (n_q + n_z + 1,)."""
+        n = self.state_size
+        try:
+            ok = len(state) == n
+        except TypeError:
+            ok = False
+        if not ok:
+            raise InputError("state", f"needs {n} values (q, z, u), got shape {np.shape(state)}")
+        self._x[:n] = state
+        self._x[n] = t
+        return self._call(self._x)
+
+    def _call(self, x: np.ndarray) -> np.ndarray:
+        # np.asarray waits for the result; after that the input buffer may be reused.
+        out = np.asarray(self._compiled(x))
+        self._last = out
+        if self._backward:
+            n_z = self._n_z
+            base = self._n_q + n_z + 2
+            x[base : base + n_z] = out[n_z : 2 * n_z]
+            x[base + n_z] = 1.0
+        return out[: self._n_z].copy()
+
+
+def _compile(law: Callable[[jax.Array], jax.Array], n_in: int):
+    spec = jax.ShapeDtypeStruct((n_in,), jnp.float64)
+    return jax.jit(law).lower(spec).compile()
