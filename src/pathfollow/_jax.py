@@ -17,6 +17,9 @@ import jax  # noqa: E402
 
 # Float64 must be on before any array is created: the controller's errors live near 1e-10.
 jax.config.update("jax_enable_x64", True)
+# Synchronous CPU execution: the compiled loops are long single computations, so nothing
+# is lost, and it removes the dispatch thread from the runtime hang described above.
+jax.config.update("jax_cpu_enable_async_dispatch", False)
 jax.config.update("jax_platforms", os.environ.get("JAX_PLATFORMS", "cpu") or "cpu")
 
 

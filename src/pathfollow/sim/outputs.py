@@ -81,6 +81,40 @@ def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array,
     )(ts, ys, taus, zrds)
 
 
+CHUNK = 4096
+
+
+def _evaluate_in_chunks(controller, ts, ys, taus, zrds) -> dict[str, np.ndarray]:
+    """Evaluate in fixed-size chunks: one compilation, and no single huge computation.
+
+    The last chunk is padded by repeating the last sample. Chunking also sidesteps the
+    XLA:CPU thread-pool hang seen on one 40 001-sample computation.
+    """
+    n = len(ts)
+    if n == 0:
+        return {}
+    pad = (-n) % CHUNK
+
+    def padded(a: np.ndarray | None) -> np.ndarray | None:
+        if a is None:
+            return None
+        return np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) if pad else a
+
+    ts_p, ys_p, taus_p, zrds_p = padded(ts), padded(ys), padded(taus), padded(zrds)
+    parts: list[dict[str, np.ndarray]] = []
+    for i in range(0, n + pad, CHUNK):
+        sl = slice(i, i + CHUNK)
+        res = _evaluate(
+            controller,
+            jnp.asarray(ts_p[sl]),
+            jnp.asarray(ys_p[sl]),
+            None if taus_p is None else jnp.asarray(taus_p[sl]),
+            None if zrds_p is None else jnp.asarray(zrds_p[sl]),
+        )
+        parts.append({k: np.asarray(v) for k, v in res.items()})
+    return {k: np.concatenate([p[k] for p in parts])[:n] for k in parts[0]}
+
+
 def evaluate_outputs(
     controller: PathFollowingController, raw: RawSolution
 ) -> dict[str, np.ndarray]:
@@ -97,12 +131,9 @@ def evaluate_outputs(
     finite = np.all(np.isfinite(raw.ys), axis=1)
     n = int(np.argmin(finite)) if not finite.all() else finite.size
     ts, ys = raw.ts[:n], raw.ys[:n]
-    taus = None if raw.controls is None else jnp.asarray(raw.controls[:n])
-    zrds = None if raw.zdot_ref is None else jnp.asarray(raw.zdot_ref[:n])
-    out = {
-        k: np.asarray(v)
-        for k, v in _evaluate(controller, jnp.asarray(ts), jnp.asarray(ys), taus, zrds).items()
-    }
+    taus = None if raw.controls is None else raw.controls[:n]
+    zrds = None if raw.zdot_ref is None else raw.zdot_ref[:n]
+    out = _evaluate_in_chunks(controller, ts, ys, taus, zrds)
     n_q, n_z = controller.model.n_q, controller.model.n_z
     rates = out.pop("rates")
     return {
