@@ -72,8 +72,10 @@ def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array,
             "lyapunov_vdot": vdot,
             "lyapunov_target": target,
             "lyapunov_floor": floor,
-            "lambda_min_Q": jnp.linalg.eigvalsh(Q)[0],
-            "sigma_min_L": jnp.linalg.svd(out.proj.L, compute_uv=False)[-1],
+            # Spectra are taken in numpy afterwards: batched LAPACK calls inside this
+            # vmapped computation are where XLA:CPU hung (every worker idle).
+            "Q_star": Q,
+            "L": out.proj.L,
         }
 
     return jax.vmap(
@@ -136,6 +138,8 @@ def evaluate_outputs(
     out = _evaluate_in_chunks(controller, ts, ys, taus, zrds)
     n_q, n_z = controller.model.n_q, controller.model.n_z
     rates = out.pop("rates")
+    out["lambda_min_Q"] = np.linalg.eigvalsh(out.pop("Q_star"))[:, 0]
+    out["sigma_min_L"] = np.linalg.svd(out.pop("L"), compute_uv=False)[:, -1]
     return {
         "t": ts,
         "q": ys[:, :n_q],
