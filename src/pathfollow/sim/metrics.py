@@ -109,7 +109,9 @@ def run_metrics(
         "max_abs_control_after_1s": np.max(np.abs(u[late]), axis=0).tolist() if late.any() else [],
         "knot_times": [float(x) for x in knot_times],
         "knot_control_jump": knot_control_jump(t, u, knot_times),
-        "lyapunov_residual": lyapunov_residual(t, traj["lyapunov_vdot"], traj["lyapunov_target"]),
+        "lyapunov_residual": lyapunov_residual(
+            t, traj["lyapunov_vdot"], traj["lyapunov_target"], traj.get("lyapunov_floor")
+        ),
         "min_lambda_Q": float(np.min(traj["lambda_min_Q"])) if len(t) else float("nan"),
         "min_sigma_L": float(np.min(traj["sigma_min_L"])) if len(t) else float("nan"),
     }
