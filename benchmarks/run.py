@@ -49,7 +49,7 @@ import time
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -122,7 +122,7 @@ def _log(msg: str) -> None:
 class _CompileEvents:
     """Sums JAX's tracing / lowering / XLA-compilation durations and cache hits and misses."""
 
-    NAMES = {
+    NAMES: ClassVar[dict[str, str]] = {
         "/jax/core/compile/jaxpr_trace_duration": "trace_s",
         "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
         "/jax/core/compile/backend_compile_duration": "xla_compile_s",
@@ -210,6 +210,7 @@ def worker_paper_k4(args: dict[str, Any]) -> dict[str, Any]:
     s = first.summary
     out: dict[str, Any] = {
         "cache_dir": cache,
+        "status": "ok",
         "t_end": setup.options.t_end,
         "timeline_s": {
             "python_start": round(t_worker - args["launch_epoch"], 3),
@@ -225,40 +226,43 @@ def worker_paper_k4(args: dict[str, Any]) -> dict[str, Any]:
         "max_path_error_after_approach": s["max_path_error_after_approach"],
         "solver": s["solver"],
     }
-    warm, warm_solve = [], []
-    budget = float(args.get("warm_budget_s", 60.0))
-    t0 = time.perf_counter()
+    out["cache"] = _cache_listing(cache)
+    out["warm_s"], out["warm_solve_s"] = [], []
+    ev = out["compile_events_first_simulate"]
+    compiling = sum(ev.get(k, 0.0) for k in ("trace_s", "lower_s", "xla_compile_s"))
+    run_estimate = max(0.1, (t_first - t_prepare) - compiling)
+    _emit(out)
     last = 0.0
-    while len(warm) < int(args.get("warm_repeats", 5)):
-        # Stop before a repeat that would overrun the budget (the last one predicts it).
-        if warm and time.perf_counter() - t0 + last > budget:
+    while len(out["warm_s"]) < int(args.get("warm_repeats", 5)):
+        # Stop before a repeat that would overrun the deadline (the last one predicts it).
+        if _time_left(args) < 1.2 * max(last, run_estimate):
             break
         a = time.perf_counter()
         r = simulate(setup)
         last = time.perf_counter() - a
-        warm.append(last)
-        warm_solve.append(r.summary["wall_time_s"])
-    out["warm_s"] = warm
-    out["warm_solve_s"] = warm_solve
-    steps = int(s["solver"].get("num_steps", 0))
-    if warm_solve and steps:
-        out["time_per_step_us"] = 1e6 * min(warm_solve) / steps
-    out["cache"] = _cache_listing(cache)
+        out["warm_s"].append(last)
+        out["warm_solve_s"].append(r.summary["wall_time_s"])
+        steps = int(s["solver"].get("num_steps", 0))
+        if steps:
+            out["time_per_step_us"] = 1e6 * min(out["warm_solve_s"]) / steps
+        _emit(out)
     return out
 
 
 def worker_step_api(args: dict[str, Any]) -> dict[str, Any]:
     """Per-call latency of ``RealTimeController.step`` and where it goes."""
+    import jax
+
+    from pathfollow import _jax  # switches to synchronous dispatch at import
     from pathfollow.control import realtime
 
     sync = bool(args.get("sync", True))
-    took_effect = realtime.use_synchronous_dispatch() if sync else False
+    # JAX reads the flag once, when the CPU client starts (at the first computation
+    # below), so flipping it back here measures JAX's default asynchronous dispatch.
+    jax.config.update("jax_cpu_enable_async_dispatch", not sync)
     import equinox as eqx
-    import jax
     import jax.numpy as jnp
     import numpy as np
-
-    from pathfollow import _jax
 
     _jax.enable_compilation_cache()
     setup = _setup(None)
@@ -326,7 +330,6 @@ def worker_step_api(args: dict[str, Any]) -> dict[str, Any]:
     bd_us = per_call(lambda i: backward.step(q[i % k], z[i % k], u[i % k], 1e-3 * i), n // 4)
     return {
         "sync_dispatch": sync,
-        "sync_took_effect": took_effect,
         "compile_s": compile_s,
         "step_us": step_us.tolist() if args.get("keep_samples") else None,
         "step": {**_stats(step_us.tolist()), "p99": float(np.percentile(step_us, 99))},
@@ -435,46 +438,41 @@ def worker_batch(args: dict[str, Any]) -> dict[str, Any]:
         for i in range(size)
     ]
     opts = setup.options
-    t0 = time.perf_counter()
-    simulate_continuous(setup.controller, setup.q0, setup.z0, setup.u0, opts)
-    single_first = time.perf_counter() - t0
-    single = []
-    for _ in range(2):
+    out: dict[str, Any] = {"size": size, "t_end": t_end, "single_s": [], "batch_solve_s": []}
+
+    def single() -> float:
         t0 = time.perf_counter()
-        raw1 = simulate_continuous(setup.controller, setup.q0, setup.z0, setup.u0, opts)
-        single.append(time.perf_counter() - t0)
+        raw = simulate_continuous(setup.controller, setup.q0, setup.z0, setup.u0, opts)
+        out["single_steps"] = int(raw.stats.get("num_steps", 0))
+        return time.perf_counter() - t0
+
+    out["single_first_s"] = single()
+    out["single_s"].append(single())
+    _emit(out)
     t0 = time.perf_counter()
-    simulate_batch(setup, variants, summaries=False)
-    batch_first = time.perf_counter() - t0
-    solve, full = [], []
-    budget = float(args.get("budget_s", 120.0))
-    t_start = time.perf_counter()
-    results = None
-    while len(full) < int(args.get("repeats", 3)):
-        if full and time.perf_counter() - t_start + solve[-1] + full[-1] > budget:
-            break
+    results = simulate_batch(setup, variants, summaries=False)
+    out["batch_first_s"] = time.perf_counter() - t0
+    steps = [int(r.raw.stats.get("num_steps", 0)) for r in results]
+    out.update(
+        steps_max=max(steps), steps_median=float(np.median(steps)),
+        completed=sum(bool(r.completed) for r in results),
+    )  # fmt: skip
+    _emit(out)
+    last = out["batch_first_s"]
+    while len(out["batch_solve_s"]) < int(args.get("repeats", 3)) and _time_left(args) > 1.2 * last:
         t0 = time.perf_counter()
         simulate_batch(setup, variants, summaries=False)
-        solve.append(time.perf_counter() - t0)
+        last = time.perf_counter() - t0
+        out["batch_solve_s"].append(last)
+        _emit(out)
+    # Once, with every variant's outputs and metrics (what simulate_batch returns by default).
+    if _time_left(args) > 2.0 * last:
         t0 = time.perf_counter()
-        results = simulate_batch(setup, variants, summaries=True)
-        full.append(time.perf_counter() - t0)
-    steps = [int(r.raw.stats.get("num_steps", 0)) for r in results] if results else []
-    errors = [r.summary["max_path_error"] for r in results] if results else []
-    return {
-        "size": size,
-        "t_end": t_end,
-        "single_first_s": single_first,
-        "single_s": single,
-        "single_steps": int(raw1.stats.get("num_steps", 0)),
-        "batch_first_s": batch_first,
-        "batch_solve_s": solve,
-        "batch_with_summaries_s": full,
-        "steps_max": max(steps) if steps else None,
-        "steps_median": float(np.median(steps)) if steps else None,
-        "completed": sum(bool(r.completed) for r in results) if results else 0,
-        "max_path_error_max": max(errors) if errors else None,
-    }
+        results = simulate_batch(setup, variants)
+        out["batch_with_summaries_s"] = time.perf_counter() - t0
+        errors = [r.summary["max_path_error"] for r in results]
+        out["max_path_error_max"] = max(errors)
+    return out
 
 
 WORKERS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
@@ -501,7 +499,7 @@ class Budget:
         return self.total - (time.perf_counter() - self.start)
 
     def slice(self, share: float, floor: float = 30.0) -> float:
-        """A worker's timeout: ``share`` of what is left (at least ``floor`` s), minus the reserve."""
+        """A worker's timeout: ``share`` of what is left after the reserve, at least ``floor`` s."""
         left = self.remaining() - RESERVE_S
         if math.isinf(left):
             return 24 * 3600.0
@@ -511,22 +509,50 @@ class Budget:
 def run_worker(
     kind: str, args: dict[str, Any], timeout: float, env: dict[str, str] | None = None
 ) -> tuple[dict[str, Any] | None, str]:
-    """Run one worker in a fresh interpreter; its result, or None and why not."""
-    args = {**args, "launch_epoch": time.time()}
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, "--args", json.dumps(args)]
+    """Run one worker in a fresh interpreter: its (last) result, and why it is partial/missing.
+
+    Workers print a result line after every stage, so a worker stopped by its timeout
+    still reports what it finished (with the reason in the second element).
+    """
+    launch = time.time()
+    # The worker stops starting new repeats a little before it would be killed.
+    args = {**args, "launch_epoch": launch, "deadline_epoch": launch + 0.92 * timeout - 2.0}
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--worker",
+        kind,
+        "--args",
+        json.dumps(args),
+    ]
     _log(f"  [{kind}] started (timeout {timeout:.0f} s)")
+    why = ""
     try:
         proc = subprocess.run(
             cmd, capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})},
             cwd=ROOT,
         )  # fmt: skip
-    except subprocess.TimeoutExpired:
-        return None, f"timeout after {timeout:.0f} s (budget)"
-    for line in reversed(proc.stdout.splitlines()):
+        stdout, stderr, code = proc.stdout, proc.stderr, proc.returncode
+    except subprocess.TimeoutExpired as exc:
+        out = exc.stdout or ""
+        stdout = out.decode(errors="replace") if isinstance(out, bytes) else out
+        err = exc.stderr or ""
+        stderr = err.decode(errors="replace") if isinstance(err, bytes) else err
+        code = None
+        why = f"timeout after {timeout:.0f} s (budget)"
+    for line in reversed(stdout.splitlines()):
         if line.startswith(RESULT_TAG):
-            return json.loads(line[len(RESULT_TAG) :]), ""
-    tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
-    return None, f"worker failed (exit {proc.returncode}): {' | '.join(tail)}"
+            return json.loads(line[len(RESULT_TAG) :]), why
+    if code is None:
+        return None, why
+    tail = (stderr or stdout).strip().splitlines()[-3:]
+    return None, f"worker failed (exit {code}): {' | '.join(tail)}"
+
+
+def _time_left(args: dict[str, Any]) -> float:
+    """Seconds until the worker's deadline (infinite without one)."""
+    deadline = args.get("deadline_epoch")
+    return math.inf if deadline is None else deadline - time.time()
 
 
 def _entry(
@@ -537,10 +563,12 @@ def _entry(
     status: str = "ok",
     target: float | None = None,
     extra_ok: bool = True,
+    stats: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
+    """One results.json entry; ``met`` needs the median on target and ``extra_ok`` (accuracy)."""
     default_target, unit, text = TARGETS[name]
     target = default_target if target is None else target
-    st = _stats(samples)
+    st = {k: v for k, v in (stats or _stats(samples)).items() if k in ("median", "min", "max", "n")}
     met = "n/a"
     if st["median"] is not None and target is not None:
         met = "yes" if st["median"] <= target and extra_ok else "no"
@@ -576,22 +604,23 @@ def bench_step_api(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
         )
         if res_async is not None:
             details["default_async_dispatch"] = res_async["step"]
-            note_async = f"; default async dispatch: median {res_async['step']['median']:.1f} us"
+            note_async = (
+                f"; with JAX's default async dispatch: median {res_async['step']['median']:.1f} us"
+            )
         else:
             details["default_async_dispatch"] = why_async
     st = res["step"]
-    same = res["max_rel_diff_vs_torques"] <= 1e-10 and res["max_rel_diff_vs_control"] <= 1e-10
+    diff = max(res["max_rel_diff_vs_torques"], res["max_rel_diff_vs_control"])
     notes = (
-        f"n={res['n_calls']} calls, synchronous dispatch; dispatch floor "
-        f"{res['dispatch_floor_us']:.1f} us + law {res['compute_us']:.1f} us; p99 {st['p99']:.1f} us; "
-        f"torques equal controller.torques/control to {max(res['max_rel_diff_vs_torques'], res['max_rel_diff_vs_control']):.1e}"
-        f"{note_async}"
+        f"n={res['n_calls']} calls (synchronous dispatch, pathfollow's default); "
+        f"dispatch floor {res['dispatch_floor_us']:.1f} us, so the law costs about "
+        f"{st['median'] - res['dispatch_floor_us']:.1f} us ({res['compute_us']:.1f} us per "
+        "evaluation inside a compiled loop); "
+        f"p99 {st['p99']:.1f} us; backward-difference mode "
+        f"{res['backward_difference_step_us']:.1f} us; "
+        f"torques equal controller.torques and control().u to {diff:.1e} (relative){note_async}"
     )  # fmt: skip
-    # The worker measured per-call samples; the median/min/max of those are the entry.
-    entry = _entry("step_api", [], notes, details, extra_ok=same)
-    entry.update({k: st[k] for k in ("median", "min", "max", "n")})
-    target = TARGETS["step_api"][0]
-    entry["met"] = "yes" if st["median"] <= target and same else "no"
+    entry = _entry("step_api", [], notes, details, extra_ok=diff <= 1e-10, stats=st)
     return {"step_api": entry}
 
 
@@ -712,61 +741,69 @@ def bench_paper(
         # The first process warms up too, but leaves time for the second when it is wanted.
         share = 0.45 if need_cached else 0.8
         timeout = budget.slice(share, 60)
-        args = {"t_end": t_end, "warm_repeats": repeats, "warm_budget_s": 0.25 * timeout}
+        args = {"t_end": t_end, "warm_repeats": repeats}
         cold, why_cold = run_worker("paper-k4", args, timeout, env)
         if need_cached:
             if cold is None:
                 why_cached = "not run: the cache-populating cold run did not finish"
             else:
                 timeout = budget.slice(0.7, 60)
-                args["warm_budget_s"] = 0.25 * timeout
                 cached, why_cached = run_worker("paper-k4", args, timeout, env)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return _paper_entries(cold, cached, why_cold, why_cached, wanted, quick), cold
 
 
-def bench_batch(
-    budget: Budget, quick: bool, paper: dict[str, Any] | None
-) -> dict[str, dict[str, Any]]:
+def bench_batch(budget: Budget, quick: bool, full_steps: int | None) -> dict[str, dict[str, Any]]:
     size, t_end = QUICK_BATCH if quick else (BATCH_SIZE, BATCH_T_END)
     timeout = budget.slice(0.95, 60)
-    args = {"size": size, "t_end": t_end, "repeats": 1 if quick else 3, "budget_s": 0.3 * timeout}
-    res, why = run_worker("batch", args, timeout)
-    if res is None:
-        return {"batch_256": _entry("batch_256", [], why, {}, status=why)}
-    warm = res["batch_with_summaries_s"] or [res["batch_first_s"]]
+    res, why = run_worker(
+        "batch", {"size": size, "t_end": t_end, "repeats": 1 if quick else 3}, timeout
+    )
+    if res is None or "batch_first_s" not in res:
+        why = why or "the batch did not finish"
+        return {"batch_256": _entry("batch_256", [], why, res or {}, status=why)}
+    # Warm samples when any fitted, else the first call (which includes compilation).
     solve = res["batch_solve_s"] or [res["batch_first_s"]]
+    warm_note = "" if res["batch_solve_s"] else " (FIRST CALL, INCLUDES COMPILATION)"
     single = min(res["single_s"])
     b_med = _stats(solve)["median"]
     thr_batch = size * t_end / b_med
     thr_single = t_end / single
     # Extrapolate to 40 s by solver steps, not by time: the first second holds the stiff
-    # transient, so per-second cost is not uniform. Full-run steps come from paper_k4.
-    full_steps = None
-    if paper is not None and paper.get("t_end") == PAPER_T_END:
-        full_steps = int(paper["solver"].get("num_steps", 0)) or None
-    scale_by = "solver steps of the 40 s run" if full_steps else "simulated time (no 40 s run)"
-    ratio = full_steps / res["steps_max"] if full_steps and res["steps_max"] else PAPER_T_END / t_end
-    est_40 = b_med * ratio * (BATCH_SIZE / size)
+    # transient, so the cost per simulated second is not uniform.
+    if full_steps and res.get("steps_max"):
+        factor, by = full_steps / res["steps_max"], f"solver steps ({full_steps} in the 40 s run)"
+    else:
+        factor, by = PAPER_T_END / t_end, "simulated time (no 40 s step count available)"
+    factor *= BATCH_SIZE / size
+    with_sum = res.get("batch_with_summaries_s")
     notes = (
-        f"MEASURED on t_end={t_end} s, {size} variants (offset 0..0.1 m, Kd 300..700, Kk "
-        f"30..70), n={len(solve)}; solve {b_med:.2f} s, with summaries "
-        f"{_stats(warm)['median']:.2f} s, first call incl. compile {res['batch_first_s']:.1f} s; "
-        f"throughput {thr_batch:.3g} sim-s/s vs single run {thr_single:.3g} sim-s/s "
-        f"(x{thr_batch / thr_single:.2f}); median = EXTRAPOLATED 256 x 40 s by {scale_by}"
+        f"MEASURED on t_end={t_end} s with {size} variants (offset 0..0.1 m, Kd 300..700, Kk "
+        f"30..70), n={len(solve)}: solve {b_med:.2f} s{warm_note}"
+        + (f", with summaries {with_sum:.2f} s" if with_sum else "")
+        + f", first call incl. compile {res['batch_first_s']:.1f} s; throughput "
+        f"{thr_batch:.3g} simulated s per wall s vs {thr_single:.3g} for one run "
+        f"(x{thr_batch / thr_single:.2f}); the median is EXTRAPOLATED to {BATCH_SIZE} x 40 s "
+        f"by {by} (x{factor:.3g})" + (f"; {why}" if why else "")
     )
     details = {
         **res,
         "throughput_batch_sim_s_per_s": thr_batch,
         "throughput_single_sim_s_per_s": thr_single,
         "speedup_vs_single": thr_batch / thr_single,
-        "extrapolation_factor": ratio * (BATCH_SIZE / size),
-        "extrapolated_by": scale_by,
+        "extrapolation_factor": factor,
+        "extrapolated_by": by,
     }
-    factor = ratio * (BATCH_SIZE / size)
-    entry = _entry("batch_256", [x * factor for x in solve], notes, details)
-    return {"batch_256": entry}
+    return {
+        "batch_256": _entry(
+            "batch_256",
+            [x * factor for x in solve],
+            notes,
+            details,
+            status=why or "ok",
+        )
+    }
 
 
 def machine_info() -> dict[str, Any]:
@@ -929,8 +966,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=RESULTS, help="results file (JSON)")
     parser.add_argument(
         "--write-readme-table", action="store_true",
-        help="regenerate the README results section from the results file (with no other "
-        "option: without running anything)",
+        help="only regenerate the results section of benchmarks/README.md from --out",
     )  # fmt: skip
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--args", default="{}", help=argparse.SUPPRESS)
@@ -939,8 +975,7 @@ def main(argv: list[str] | None = None) -> int:
     if ns.worker:
         _emit(WORKERS[ns.worker](json.loads(ns.args)))
         return 0
-    readme_only = ns.write_readme_table and not ns.only and not ns.quick and argv_has_no_run(argv)
-    if readme_only:
+    if ns.write_readme_table:
         write_readme(json.loads(ns.out.read_text(encoding="utf-8")))
         print(f"regenerated the results section of {README}")
         return 0
@@ -952,73 +987,66 @@ def main(argv: list[str] | None = None) -> int:
     budget = Budget(ns.budget if ns.budget > 0 else None)
     machine = machine_info()
     previous: dict[str, Any] = {}
-    if ns.out.exists() and set(wanted) != set(NAMES):
+    if ns.out.exists():
         # --only refreshes some entries and keeps the others (each has its own date).
         with contextlib.suppress(ValueError, OSError):
-            previous = json.loads(ns.out.read_text(encoding="utf-8")).get("benchmarks", {})
+            previous = json.loads(ns.out.read_text(encoding="utf-8"))
     entries: dict[str, dict[str, Any]] = {}
     paper = None
     crashed = False
-    for name, job in _plan(wanted):
-        _log(f"{name}: {budget.remaining():.0f} s of budget left")
+    for job in _plan(wanted):
+        _log(f"{job}: {budget.remaining():.0f} s of budget left")
         try:
-            if name == "paper":
+            if job == "paper":
                 got, paper = bench_paper(budget, ns.quick, set(wanted))
-            elif name == "batch_256":
-                got = bench_batch(budget, ns.quick, paper)
+            elif job == "batch_256":
+                got = bench_batch(budget, ns.quick, _full_run_steps(paper, previous))
+            elif job == "step_api":
+                got = bench_step_api(budget, ns.quick)
             else:
-                got = job(budget, ns.quick)
+                got = bench_geometry(budget, ns.quick)
         except Exception as exc:  # a crashed benchmark must not lose the others' numbers
             crashed = True
-            got = {n: _entry(n, [], f"crashed: {exc!r}", {}, status="error") for n in _names(name, wanted)}
+            names = [n for n in wanted if n.startswith("paper_k4")] if job == "paper" else [job]
+            got = {n: _entry(n, [], f"crashed: {exc!r}", {}, status="error") for n in names}
         entries.update(got)
     machine["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    kept = previous.get("benchmarks", {})
     results = {
         "schema": 1,
         "quick": ns.quick,
         "budget_s": ns.budget if ns.budget > 0 else None,
         "wall_s": round(time.perf_counter() - budget.start, 1),
         "machine": machine,
-        "profile": _profile(paper) or (json.loads(ns.out.read_text()).get("profile", {}) if previous else {}),
-        "benchmarks": {n: (entries.get(n) or previous[n]) for n in NAMES if n in entries or n in previous},
-    }  # fmt: skip
+        "profile": _profile(paper) or previous.get("profile", {}),
+        "benchmarks": {n: entries.get(n) or kept[n] for n in NAMES if n in entries or n in kept},
+    }
     from pathfollow.sim.io import write_json_atomic
 
     write_json_atomic(ns.out, results)
     print_table(results, [n for n in NAMES if n in results["benchmarks"]])
-    print(f"wrote {ns.out} ({results['wall_s']} s)")
-    if ns.write_readme_table:
-        write_readme(results)
-        print(f"regenerated the results section of {README}")
+    print(f"wrote {ns.out} in {results['wall_s']} s")
     return 1 if crashed else 0
 
 
-def argv_has_no_run(argv: list[str] | None) -> bool:
-    """True when only --write-readme-table (and --out) were given."""
-    args = sys.argv[1:] if argv is None else argv
-    return all(a in ("--write-readme-table", "--out") or not a.startswith("--") for a in args)
+def _full_run_steps(paper: dict[str, Any] | None, previous: dict[str, Any]) -> int | None:
+    """Solver steps of the full 40 s run: from this invocation, else the last results file."""
+    if paper is not None and paper.get("t_end") == PAPER_T_END:
+        return int(paper["solver"].get("num_steps", 0)) or None
+    prof = previous.get("profile", {})
+    if prof.get("t_end_s") == PAPER_T_END and prof.get("num_steps"):
+        return int(prof["num_steps"])
+    return None
 
 
-def _plan(wanted: list[str]) -> list[tuple[str, Callable[..., Any] | None]]:
-    """The order to run: cheap ones first, the paper processes, the batch last."""
-    plan: list[tuple[str, Callable[..., Any] | None]] = []
-    if "step_api" in wanted:
-        plan.append(("step_api", bench_step_api))
-    if "geometry_1e6" in wanted:
-        plan.append(("geometry_1e6", bench_geometry))
-    paper_names = {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm"}
-    if paper_names & set(wanted) or "batch_256" in wanted:
-        # The batch extrapolates with the 40 s run's step count, so it needs this one too.
-        plan.append(("paper", None))
+def _plan(wanted: list[str]) -> list[str]:
+    """The order to run: the quick ones first, the paper processes, the batch last."""
+    plan = [n for n in ("step_api", "geometry_1e6") if n in wanted]
+    if {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm"} & set(wanted):
+        plan.append("paper")
     if "batch_256" in wanted:
-        plan.append(("batch_256", None))
+        plan.append("batch_256")
     return plan
-
-
-def _names(job: str, wanted: list[str]) -> list[str]:
-    if job == "paper":
-        return [n for n in wanted if n.startswith("paper_k4")]
-    return [job]
 
 
 if __name__ == "__main__":

@@ -72,7 +72,9 @@ def _finite_vector(value: Any, n: int, field: str, positive: bool = False) -> np
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
-        raise InputError(field, f"must be a number or a list of numbers, got {value!r:.60}") from None
+        raise InputError(
+            field, f"must be a number or a list of numbers, got {value!r:.60}"
+        ) from None
     if arr.ndim != 1:
         raise InputError(field, f"must be a flat list of {n} numbers, got shape {arr.shape}")
     if arr.size == 1 and positive:

@@ -33,7 +33,7 @@ def test_each_variant_equals_its_single_run(short_setup, batch):
         assert np.array_equal(result.raw.ts, alone.raw.ts)
         scale = max(1.0, float(np.max(np.abs(alone.raw.ys))))
         assert np.max(np.abs(result.raw.ys - alone.raw.ys)) <= 1e-9 * scale, i
-        for key in ("max_path_error", "final_path_error", "max_velocity_error_after_1s"):
+        for key in ("max_path_error", "final_path_error", "max_abs_control"):
             assert result.summary[key] == pytest.approx(alone.summary[key], rel=1e-6, abs=1e-9)
 
 

@@ -9,7 +9,7 @@ Per-call cost
 -------------
 One call of :meth:`RealTimeController.step` is
 
-1. packing ``(q, z, u, t)`` into one float64 vector (``numpy.concatenate``, ~1 us);
+1. copying ``(q, z, u, t)`` into a preallocated float64 input vector (~1 us);
 2. JAX's C++ dispatch of the compiled executable: argument check, wrapping the numpy
    buffer, launching the XLA:CPU thunk sequence, and turning the result into numpy
    (~6-7 us for a trivial executable of the same signature on the development machine);
@@ -20,9 +20,9 @@ One call of :meth:`RealTimeController.step` is
 
 JAX's default *asynchronous* CPU dispatch hands every execution to a worker thread and
 wakes the caller when it is done; for a computation this small the two thread hand-offs
-cost more than the arithmetic (the median call doubles, with a long tail under load).
-Call :func:`use_synchronous_dispatch` at the start of the control process, before any JAX
-computation, so executions run inline on the calling thread.
+cost more than the arithmetic (the median call triples, with a long tail under load).
+``pathfollow`` switches it off when imported (:mod:`pathfollow._jax`), so import
+``pathfollow`` before running any JAX computation in the control process.
 ``benchmarks/run.py --only step_api`` measures all three parts on the machine at hand.
 """
 
@@ -36,36 +36,6 @@ import numpy as np
 
 from pathfollow.control.controller import ZDOT_REF_MODES, PathFollowingController
 from pathfollow.errors import InputError
-
-
-def use_synchronous_dispatch() -> bool:
-    """Run JAX CPU computations inline on the calling thread (lowest per-call latency).
-
-    Must be called before the first JAX computation of the process: the setting is read
-    once, when JAX creates its CPU client.
-
-    Returns
-    -------
-    bool
-        True if the setting takes effect; False if the CPU client already exists (then
-        dispatch stays as it was for the life of the process).
-    """
-    from jax._src import xla_bridge
-
-    # Private, but the only way to tell whether the client (and with it the dispatch
-    # mode) is already fixed; if JAX moves it, assume the worst and say so.
-    backends = getattr(xla_bridge, "_backends", None)
-    started = backends is None or bool(backends)
-    jax.config.update("jax_cpu_enable_async_dispatch", False)
-    return not started
-
-
-def synchronous_dispatch_requested() -> bool:
-    """Whether ``jax_cpu_enable_async_dispatch`` is off (see :func:`use_synchronous_dispatch`)."""
-    from jax._src import xla_bridge
-
-    flag = getattr(xla_bridge, "_CPU_ENABLE_ASYNC_DISPATCH", None)
-    return flag is not None and not flag.value
 
 
 class RealTimeController:
@@ -184,9 +154,7 @@ class RealTimeController:
         if self._backward:
             self._x[-1] = self._sample_time
 
-    def step(
-        self, q: np.ndarray, z: np.ndarray, u: float, t: float
-    ) -> np.ndarray:
+    def step(self, q: np.ndarray, z: np.ndarray, u: float, t: float) -> np.ndarray:
         """Torques for the state ``(q, z)`` at path parameter ``u`` and time ``t``.
 
         Parameters
@@ -224,7 +192,7 @@ class RealTimeController:
         return self._call(x)
 
     def step_state(self, state: np.ndarray, t: float) -> np.ndarray:
-        """:meth:`step` with the simulation's state vector ``y = (q, z, u)``, shape (n_q + n_z + 1,)."""
+        """:meth:`step` with the simulation's state ``y = (q, z, u)``, shape (n_q + n_z + 1,)."""
         n = self.state_size
         try:
             ok = len(state) == n
