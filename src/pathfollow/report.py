@@ -70,7 +70,7 @@ def _case_rows(summaries: dict[str, dict[str, Any]]) -> list[str]:
         lambda s: _g(s["lyapunov_residual"]["median"]) + " / " + _g(s["lyapunov_residual"]["max"]),
         "V̇ = −e_zᵀ K_d e_z (eq. 31)",
     )
-    row("solver steps", lambda s: _g(s["solver"].get("num_steps"), "d"), "–")
+    row("solver steps", lambda s: str(s["solver"].get("num_steps", "–")), "–")
     row("wall time [s]", lambda s: _g(s["wall_time_s"]), "–")
     return rows
 
@@ -105,11 +105,23 @@ def write_paper_report(
 
         console.print("[bold]paper[/]: knot-spike study")
         study = knot_spike_study(out / "knot-spikes", console=console)
+    render_paper_report(out, summaries, study, animation, time.perf_counter() - t0)
+    return summaries
+
+
+def render_paper_report(
+    out: Path,
+    summaries: dict[str, dict[str, Any]],
+    study: dict[str, Any] | None,
+    animation: bool,
+    wall_time: float,
+) -> Path:
+    """Write ``out/report.md`` from the cases' summaries and the study's result."""
     lines = [
         "# Dyba & Frego 2024 reproduced with pathfollow",
         "",
         f"pathfollow {__version__}; command `pathfollow paper --out {out}`; "
-        f"total wall time {time.perf_counter() - t0:.0f} s.",
+        f"total wall time {wall_time:.0f} s.",
         "",
         "Path: the paper's eight control points on u ∈ [0, 20], clamped uniform knots; "
         "robot: unicycle + RPR arm (reference-robot.md); gains K_k = 50, K_d = 500; "
@@ -146,8 +158,7 @@ def write_paper_report(
         )
     if study is not None:
         lines += ["", "## Where the knot spikes come from", "", study["markdown"]]
-    write_text_atomic(out / "report.md", "\n".join(lines) + "\n")
-    return summaries
+    return write_text_atomic(out / "report.md", "\n".join(lines) + "\n")
 
 
 def _findings(summaries: dict[str, dict[str, Any]]) -> str:
