@@ -656,15 +656,15 @@ def _paper_entries(
     out: dict[str, dict[str, Any]] = {}
     horizon = f"t_end={cold['t_end'] if cold else '?'} s" + (" (--quick)" if quick else "")
     runs = [r for r in (cold, cached) if r is not None]
-    accurate = all(
-        r["completed"] and r["max_path_error_after_approach"] <= ACCURACY_AFTER_APPROACH
-        for r in runs
-    ) if runs else False  # fmt: skip
-    acc = (
-        f"max|d-d_d| after approach {max(r['max_path_error_after_approach'] for r in runs):.1e} m"
-        if runs
-        else ""
-    )
+    errors = [r["max_path_error_after_approach"] for r in runs]
+    measured = [e for e in errors if e is not None and math.isfinite(e)]
+    # A run shorter than the approach + 1 s (--quick) has no "after the approach".
+    accurate = bool(runs) and all(r["completed"] for r in runs)
+    accurate = accurate and all(e <= ACCURACY_AFTER_APPROACH for e in measured)
+    if measured:
+        acc = f"max|d-d_d| after approach {max(measured):.1e} m"
+    else:
+        acc = "accuracy n/a (the run ends before approach + 1 s)"
     if "paper_k4_cold" in wanted:
         if cold is None:
             out["paper_k4_cold"] = _entry("paper_k4_cold", [], why_cold, {}, status=why_cold)

@@ -7,13 +7,10 @@ and torsion; prints a short summary with the continuity verdict. Every input is 
 
 from __future__ import annotations
 
-import contextlib
 import difflib
 import io
 import math
-import os
 import re
-import tempfile
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -32,6 +29,7 @@ from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.continuity import ContinuityReport, analyze_continuity, curvature_torsion
 from pathfollow.geometry.defects import check_frame, frenet_defects
 from pathfollow.geometry.frames import FRAME_KINDS, make_framed_path, sample_frames
+from pathfollow.sim.io import write_text_atomic
 
 FIGURE_CHOICES: tuple[str, ...] = ("orders",)
 _FRAME_COLUMNS = tuple(f"{axis}{c}" for axis in "TNB" for c in "xyz")
@@ -209,19 +207,6 @@ def _build(spec: _PathSpec) -> tuple[BSplinePath, str]:
         # A bad normal is an input error: found here, before anything is written.
         initial_normal(path, spec.bishop_normal)
     return path, kind
-
-
-def _write_atomic(target: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def geometry_table(
@@ -412,8 +397,10 @@ def path_command(
 
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    _write_atomic(out_dir / "geometry.csv", _csv_text(cols, units + "\n" + ",".join(CSV_COLUMNS)))
-    _write_atomic(out_dir / "knots.json", report.to_json())
+    write_text_atomic(
+        out_dir / "geometry.csv", _csv_text(cols, units + "\n" + ",".join(CSV_COLUMNS))
+    )
+    write_text_atomic(out_dir / "knots.json", report.to_json())
     written = ["geometry.csv", "knots.json"]
     path_figure(path, fig_dir / "path.png")
     frames_figure(path, cols["u"], frames, fig_dir / "frames.png", kind=kind)
