@@ -676,6 +676,7 @@ def _paper_entries(
                 f"imports {tl['imports']:.1f} s, prepare {tl['prepare']:.1f} s, first simulate "
                 f"{tl['first_simulate']:.1f} s (trace {ev.get('trace_s', 0):.1f}, lower "
                 f"{ev.get('lower_s', 0):.1f}, XLA {ev.get('xla_compile_s', 0):.1f} s); {acc}"
+                + (f"; the process was then stopped ({why_cold})" if why_cold else "")
             )
             out["paper_k4_cold"] = _entry(
                 "paper_k4_cold", [cold["cold_s"]], notes, cold, extra_ok=accurate
@@ -696,6 +697,7 @@ def _paper_entries(
                 f"{hits.get('cache_hits', 0)}, misses {hits.get('cache_misses', 0)}; trace "
                 f"{ev.get('trace_s', 0):.1f} s, lower {ev.get('lower_s', 0):.1f} s, XLA "
                 f"{ev.get('xla_compile_s', 0):.1f} s; first simulate {tl['first_simulate']:.1f} s"
+                + (f"; the process was then stopped ({why_cached})" if why_cached else "")
             )
             out["paper_k4_cold_cached"] = _entry(
                 "paper_k4_cold_cached", [cached["cold_s"]], notes, cached, extra_ok=accurate
@@ -748,6 +750,8 @@ def bench_paper(
                 why_cached = "not run: the cache-populating cold run did not finish"
             else:
                 timeout = budget.slice(0.7, 60)
+                # Warm samples are pooled over both processes: top up to `repeats` in all.
+                args["warm_repeats"] = max(0, repeats - len(cold["warm_s"]))
                 cached, why_cached = run_worker("paper-k4", args, timeout, env)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

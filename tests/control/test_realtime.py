@@ -117,6 +117,14 @@ def test_backward_difference_follows_the_digital_formula(controller, backward, s
     assert np.array_equal(backward.zdot_ref, np.zeros(5))
 
 
+def test_compiler_options_reach_xla_and_keep_the_torques(controller, exact, states):
+    q, z, u, t = states
+    tuned = RealTimeController(controller, compiler_options={"xla_cpu_use_fusion_emitters": False})
+    assert _close(tuned.step(q[1], z[1], u[1], t[1]), exact.step(q[1], z[1], u[1], t[1]))
+    with pytest.raises(Exception, match="no_such_option"):
+        RealTimeController(controller, compiler_options={"xla_cpu_no_such_option": True})
+
+
 def test_exact_mode_ignores_history(exact, states):
     q, z, u, t = states
     a = exact.step(q[2], z[2], u[2], t[2])
@@ -131,6 +139,7 @@ def test_exact_mode_ignores_history(exact, states):
         ({"zdot_ref": "backward-difference"}, "sample_time"),
         ({"zdot_ref": "backward-difference", "sample_time": -1e-3}, "sample_time"),
         ({"sample_time": float("nan")}, "sample_time"),
+        ({"sample_time": "1 ms"}, "sample_time"),
     ],
 )
 def test_invalid_settings_name_the_field(controller, kwargs, field):

@@ -28,7 +28,8 @@ cost more than the arithmetic (the median call triples, with a long tail under l
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -54,6 +55,10 @@ class RealTimeController:
     sample_time
         ``Ts`` in seconds; required (> 0) for ``"backward-difference"``, which divides by
         it rather than by the measured time between calls, like the simulation.
+    compiler_options
+        XLA options for this executable only (``Lowered.compile(compiler_options=...)``),
+        e.g. ``{"xla_cpu_use_fusion_emitters": False}``, which saved ~2 us a call on the
+        development machine; results agree to rounding (~1e-12 relative).
 
     Notes
     -----
@@ -68,12 +73,16 @@ class RealTimeController:
         controller: PathFollowingController,
         zdot_ref: str = "exact",
         sample_time: float = 0.0,
+        compiler_options: Mapping[str, Any] | None = None,
     ) -> None:
         if zdot_ref not in ZDOT_REF_MODES:
             raise InputError(
                 "zdot_ref", f"must be one of {', '.join(ZDOT_REF_MODES)}; got {zdot_ref!r}"
             )
-        ts = float(sample_time)
+        try:
+            ts = float(sample_time)
+        except (TypeError, ValueError):
+            ts = float("nan")
         if not np.isfinite(ts) or ts < 0:
             raise InputError("sample_time", f"must be a finite number >= 0 s, got {sample_time!r}")
         if zdot_ref == "backward-difference" and ts == 0:
@@ -90,7 +99,7 @@ class RealTimeController:
         # Backward difference: the previous z_ref, a has-previous flag and Ts ride along
         # in the same input vector, so a call is still one buffer in, one buffer out.
         self._n_in = n_state + 1 + (self._n_z + 2 if self._backward else 0)
-        self._compiled = _compile(self._make_law(), self._n_in)
+        self._compiled = _compile(self._make_law(), self._n_in, compiler_options)
         self._x = np.zeros(self._n_in)
         self._last = np.zeros(3 * self._n_z)
         self.reset()
@@ -216,6 +225,9 @@ class RealTimeController:
         return out[: self._n_z].copy()
 
 
-def _compile(law: Callable[[jax.Array], jax.Array], n_in: int):
+def _compile(
+    law: Callable[[jax.Array], jax.Array], n_in: int, options: Mapping[str, Any] | None
+) -> jax.stages.Compiled:
     spec = jax.ShapeDtypeStruct((n_in,), jnp.float64)
-    return jax.jit(law).lower(spec).compile()
+    lowered = jax.jit(law).lower(spec)
+    return lowered.compile(dict(options)) if options else lowered.compile()
