@@ -446,19 +446,26 @@ def worker_batch(args: dict[str, Any]) -> dict[str, Any]:
         out["single_steps"] = int(raw.stats.get("num_steps", 0))
         return time.perf_counter() - t0
 
-    out["single_first_s"] = single()
-    out["single_s"].append(single())
-    _emit(out)
+    # The single-run reference costs a compilation of its own: skipped when the parent
+    # already has the 40 s run's time per step.
+    if args.get("single", True):
+        out["single_first_s"] = single()
+        out["single_s"].append(single())
+        _emit(out)
+    events = _CompileEvents()
     t0 = time.perf_counter()
     results = simulate_batch(setup, variants, summaries=False)
     out["batch_first_s"] = time.perf_counter() - t0
+    out["batch_first_compile_events"] = ev = events.snapshot()
+    compiling = sum(ev.get(k, 0.0) for k in ("trace_s", "lower_s", "xla_compile_s"))
     steps = [int(r.raw.stats.get("num_steps", 0)) for r in results]
     out.update(
         steps_max=max(steps), steps_median=float(np.median(steps)),
         completed=sum(bool(r.completed) for r in results),
     )  # fmt: skip
     _emit(out)
-    last = out["batch_first_s"]
+    # The first call's run time without its compilation predicts a warm call.
+    last = max(0.1, out["batch_first_s"] - compiling)
     while len(out["batch_solve_s"]) < int(args.get("repeats", 3)) and _time_left(args) > 1.2 * last:
         t0 = time.perf_counter()
         simulate_batch(setup, variants, summaries=False)
@@ -758,56 +765,70 @@ def bench_paper(
     return _paper_entries(cold, cached, why_cold, why_cached, wanted, quick), cold
 
 
-def bench_batch(budget: Budget, quick: bool, full_steps: int | None) -> dict[str, dict[str, Any]]:
+def bench_batch(
+    budget: Budget, quick: bool, full: dict[str, Any] | None
+) -> dict[str, dict[str, Any]]:
+    """``full``: the 40 s run's ``num_steps``, ``time_per_step_us``, ``solve_s`` if known."""
     size, t_end = QUICK_BATCH if quick else (BATCH_SIZE, BATCH_T_END)
     timeout = budget.slice(0.95, 60)
-    res, why = run_worker(
-        "batch", {"size": size, "t_end": t_end, "repeats": 1 if quick else 3}, timeout
-    )
+    args = {"size": size, "t_end": t_end, "repeats": 1 if quick else 3, "single": not full}
+    res, why = run_worker("batch", args, timeout)
     if res is None or "batch_first_s" not in res:
         why = why or "the batch did not finish"
         return {"batch_256": _entry("batch_256", [], why, res or {}, status=why)}
-    # Warm samples when any fitted, else the first call (which includes compilation).
-    solve = res["batch_solve_s"] or [res["batch_first_s"]]
-    warm_note = "" if res["batch_solve_s"] else " (FIRST CALL, INCLUDES COMPILATION)"
-    single = min(res["single_s"])
+    solve = res["batch_solve_s"]
+    if not solve:
+        why = why or "no warm repeat fitted in the budget"
+        notes = f"{why}; the first call (with compilation) took {res['batch_first_s']:.1f} s"
+        return {"batch_256": _entry("batch_256", [], notes, res, status=why)}
     b_med = _stats(solve)["median"]
     thr_batch = size * t_end / b_med
-    thr_single = t_end / single
+    # The batch's while loop runs max(steps) iterations, each costing the whole batch.
+    per_iter_us = 1e6 * b_med / res["steps_max"]
+    if full:
+        thr_single = PAPER_T_END / full["solve_s"]
+        per_step_us = full["time_per_step_us"]
+        single_from = "the 40 s run"
+    else:
+        thr_single = t_end / min(res["single_s"])
+        per_step_us = 1e6 * min(res["single_s"]) / res["single_steps"]
+        single_from = f"one {t_end} s run"
+    speedup = size * per_step_us / per_iter_us
     # Extrapolate to 40 s by solver steps, not by time: the first second holds the stiff
     # transient, so the cost per simulated second is not uniform.
-    if full_steps and res.get("steps_max"):
-        factor, by = full_steps / res["steps_max"], f"solver steps ({full_steps} in the 40 s run)"
+    if full:
+        factor, by = (
+            full["num_steps"] / res["steps_max"],
+            f"solver steps ({full['num_steps']} in 40 s)",
+        )
     else:
         factor, by = PAPER_T_END / t_end, "simulated time (no 40 s step count available)"
     factor *= BATCH_SIZE / size
     with_sum = res.get("batch_with_summaries_s")
     notes = (
         f"MEASURED on t_end={t_end} s with {size} variants (offset 0..0.1 m, Kd 300..700, Kk "
-        f"30..70), n={len(solve)}: solve {b_med:.2f} s{warm_note}"
+        f"30..70), n={len(solve)}: solve {b_med:.2f} s"
         + (f", with summaries {with_sum:.2f} s" if with_sum else "")
-        + f", first call incl. compile {res['batch_first_s']:.1f} s; throughput "
-        f"{thr_batch:.3g} simulated s per wall s vs {thr_single:.3g} for one run "
-        f"(x{thr_batch / thr_single:.2f}); the median is EXTRAPOLATED to {BATCH_SIZE} x 40 s "
-        f"by {by} (x{factor:.3g})" + (f"; {why}" if why else "")
-    )
+        + f", first call incl. compile {res['batch_first_s']:.1f} s; {res['steps_max']} loop "
+        f"iterations at {per_iter_us / size:.0f} us per member-step vs {per_step_us:.0f} us a step "
+        f"alone (x{speedup:.2f}); throughput {thr_batch:.3g} simulated s per wall s vs "
+        f"{thr_single:.3g} for {single_from}; the median is EXTRAPOLATED to {BATCH_SIZE} x 40 s "
+        f"by {by} (x{factor:.3g})"
+        + (f"; {why}" if why else "")
+    )  # fmt: skip
     details = {
         **res,
         "throughput_batch_sim_s_per_s": thr_batch,
         "throughput_single_sim_s_per_s": thr_single,
-        "speedup_vs_single": thr_batch / thr_single,
+        "single_from": single_from,
+        "us_per_member_step": per_iter_us / size,
+        "us_per_step_single": per_step_us,
+        "speedup_per_step": speedup,
         "extrapolation_factor": factor,
         "extrapolated_by": by,
     }
-    return {
-        "batch_256": _entry(
-            "batch_256",
-            [x * factor for x in solve],
-            notes,
-            details,
-            status=why or "ok",
-        )
-    }
+    entry = _entry("batch_256", [x * factor for x in solve], notes, details, status=why or "ok")
+    return {"batch_256": entry}
 
 
 def machine_info() -> dict[str, Any]:
@@ -890,6 +911,10 @@ def print_table(results: dict[str, Any], names: list[str]) -> None:
             console.print(f"[bold]{name}[/bold] ({e['status']}): {e['notes']}", highlight=False)
 
 
+def _loads(values: list[float] | None) -> str:
+    return " / ".join(f"{v:.2f}" for v in values) if values else "?"
+
+
 def readme_table(results: dict[str, Any]) -> str:
     """The README's results section (Markdown) from results.json."""
     m = results.get("machine", {})
@@ -897,7 +922,7 @@ def readme_table(results: dict[str, Any]) -> str:
         README_BEGIN,
         "",
         f"Measured {m.get('date', '?')} on {m.get('cpu_model', '?')} ({m.get('cores', '?')} "
-        f"cores, load average at start {m.get('load_average_start', '?')}), Python "
+        f"cores, load average at start {_loads(m.get('load_average_start'))}), Python "
         f"{m.get('python', '?')}, jax {m.get('jax', '?')}, diffrax {m.get('diffrax', '?')}, "
         f"commit {str(m.get('git_commit') or '?')[:10]}{' (dirty)' if m.get('git_dirty') else ''}"
         f"{', --quick' if results.get('quick') else ''}.",
@@ -910,7 +935,7 @@ def readme_table(results: dict[str, Any]) -> str:
         if e is None:
             lines.append(f"| {name} | TODO | | | | | {TARGETS[name][2]} | TODO | not run yet |")
             continue
-        notes = e["notes"].replace("|", "/")
+        notes = e["notes"].replace("|", "\\|")
         lines.append(
             f"| {name} | {_fmt(e['median'], e['unit'])} | {_fmt(e['min'], e['unit'])} | "
             f"{_fmt(e['max'], e['unit'])} | {e['n']} | {e['unit']} | {e['target_text']} | "
@@ -977,6 +1002,10 @@ def main(argv: list[str] | None = None) -> int:
     ns = parser.parse_args(argv)
 
     if ns.worker:
+        # As the console command does: one core, before JAX starts (pathfollow._jax).
+        from pathfollow import _jax
+
+        _jax.use_one_core()
         _emit(WORKERS[ns.worker](json.loads(ns.args)))
         return 0
     if ns.write_readme_table:
@@ -1004,7 +1033,9 @@ def main(argv: list[str] | None = None) -> int:
             if job == "paper":
                 got, paper = bench_paper(budget, ns.quick, set(wanted))
             elif job == "batch_256":
-                got = bench_batch(budget, ns.quick, _full_run_steps(paper, previous))
+                got = bench_batch(
+                    budget, ns.quick, None if ns.quick else _full_run(paper, previous)
+                )
             elif job == "step_api":
                 got = bench_step_api(budget, ns.quick)
             else:
@@ -1033,14 +1064,17 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if crashed else 0
 
 
-def _full_run_steps(paper: dict[str, Any] | None, previous: dict[str, Any]) -> int | None:
-    """Solver steps of the full 40 s run: from this invocation, else the last results file."""
-    if paper is not None and paper.get("t_end") == PAPER_T_END:
-        return int(paper["solver"].get("num_steps", 0)) or None
-    prof = previous.get("profile", {})
-    if prof.get("t_end_s") == PAPER_T_END and prof.get("num_steps"):
-        return int(prof["num_steps"])
-    return None
+def _full_run(paper: dict[str, Any] | None, previous: dict[str, Any]) -> dict[str, Any] | None:
+    """Steps, time per step and solve time of the 40 s run: this invocation's, else the file's."""
+    prof = _profile(paper) if paper is not None else previous.get("profile", {})
+    keys = ("num_steps", "time_per_step_us", "solve_warm_s")
+    if prof.get("t_end_s") != PAPER_T_END or not all(prof.get(k) for k in keys):
+        return None
+    return {
+        "num_steps": int(prof["num_steps"]),
+        "time_per_step_us": float(prof["time_per_step_us"]),
+        "solve_s": float(prof["solve_warm_s"]),
+    }
 
 
 def _plan(wanted: list[str]) -> list[str]:

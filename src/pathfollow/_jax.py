@@ -13,6 +13,13 @@ _FLAG = "--xla_cpu_multi_thread_eigen=false"
 if _FLAG not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
 
+# Equinox's runtime checks (inside diffrax) become host callbacks under the default
+# "raise", and JAX never writes a program with host callbacks to the persistent cache: the
+# closed loop would recompile in every process. Our inputs are validated before they reach
+# a compiled loop, so a failed internal check turning its output into NaN (reported as a
+# diverged run) is enough. Read by equinox at import, hence set here, first.
+os.environ.setdefault("EQX_ON_ERROR", "nan")
+
 import jax  # noqa: E402
 
 # Float64 must be on before any array is created: the controller's errors live near 1e-10.
@@ -47,3 +54,38 @@ def enable_compilation_cache(directory: str | os.PathLike[str] | None = None) ->
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
+
+
+def use_one_core() -> bool:
+    """Confine this process to one CPU core, before JAX starts its CPU backend.
+
+    The closed loop is a long chain of tiny kernels. XLA:CPU sizes its worker pool by the
+    cores the process may use and hands the kernels between the workers; on a 2-core
+    machine the cross-core hand-offs cost about as much as the work. Confined to one core
+    (so the pool has one worker), the paper-k4 solve takes about half the wall time and
+    varies far less (benchmarks/README.md). Must run before the first JAX computation;
+    ``PATHFOLLOW_ONE_CORE=0`` leaves the affinity alone.
+
+    Returns
+    -------
+    bool
+        True if the affinity was changed.
+    """
+    if os.environ.get("PATHFOLLOW_ONE_CORE", "1") == "0" or not hasattr(os, "sched_setaffinity"):
+        return False
+    cpus = os.sched_getaffinity(0)
+    if len(cpus) <= 1:
+        return False
+    os.sched_setaffinity(0, {_current_cpu(cpus)})
+    return True
+
+
+def _current_cpu(allowed: set[int]) -> int:
+    """The core the kernel's scheduler has us on now (so parallel runs spread out)."""
+    try:
+        # Field 39 of /proc/self/stat; the command name (field 2) may contain spaces.
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        cpu = int(fields[36])
+    except (OSError, IndexError, ValueError):
+        return min(allowed)
+    return cpu if cpu in allowed else min(allowed)

@@ -16,11 +16,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pathfollow.control.controller import PathFollowingController
 from pathfollow.errors import InputError
-from pathfollow.robot import end_effector, reduced_dynamics
+from pathfollow.robot import end_effector
+from pathfollow.robot.reduction import reduced_mass_matrix
 from pathfollow.runner import Setup, failure_message
 from pathfollow.sim.closed_loop import (
     RawSolution,
@@ -135,47 +138,51 @@ def validate_variant(setup: Setup, variant: Mapping[str, Any], index: int = 0) -
     return out
 
 
-def _initial_d(setup: Setup, q0: np.ndarray) -> np.ndarray:
-    # d(0) = S(u0)^T (p(q0) - r(u0)), computed as prepare() does so that a variant and
-    # the same scenario prepared alone start from bit-identical references.
-    framed = setup.controller.path
-    u0 = jnp.asarray(setup.u0)
-    r0 = np.asarray(framed.position(u0))
-    s0 = np.asarray(framed.frame(u0).S)
-    p0 = np.asarray(end_effector(setup.controller.model, jnp.asarray(q0)))
-    return s0.T @ (p0 - r0)
+@eqx.filter_jit
+def _start(controller: PathFollowingController, u0: jax.Array, q0: jax.Array):
+    """``d(0) = S(u0)^T (p(q0) - r(u0))`` and ``lambda_min(Q*(q0))``, as prepare() has them.
+
+    Compiled once per model structure: run eagerly, op by op, these take seconds per
+    variant (the mass matrix is a Hessian by autodiff).
+    """
+    framed = controller.path
+    d0 = framed.frame(u0).S.T @ (end_effector(controller.model, q0) - framed.position(u0))
+    return d0, jnp.linalg.eigvalsh(reduced_mass_matrix(controller.model, q0))[0]
 
 
 def variant_setup(setup: Setup, variant: Mapping[str, Any], index: int = 0) -> Setup:
     """The base set-up with one variant applied (validated, see :func:`validate_variant`).
 
-    A new ``q0`` also moves the reference's start ``d_d(0) = d(0)`` and the digital
-    sample-time bound, as :func:`pathfollow.runner.prepare` would.
+    A new ``q0`` also moves the reference's start ``d_d(0) = d(0)``, and a new ``q0`` or
+    ``Kd`` the digital sample-time bound ``2 lambda_min(Q*(q0)) / max(K_d)``, as
+    :func:`pathfollow.runner.prepare` would.
     """
     v = validate_variant(setup, variant, index)
     ctrl = setup.controller
-    q0 = v.get("q0", setup.q0)
-    z0 = v.get("z0", setup.z0)
+    q0 = np.asarray(v.get("q0", setup.q0), float)
+    z0 = np.asarray(v.get("z0", setup.z0), float)
     if "Kk" in v:
         ctrl = eqx.tree_at(lambda c: c.gains.Kk, ctrl, jnp.asarray(v["Kk"]))
     if "Kd" in v:
         ctrl = eqx.tree_at(lambda c: c.gains.Kd, ctrl, jnp.asarray(v["Kd"]))
     if "offset" in v:
         ctrl = eqx.tree_at(lambda c: c.reference.offset, ctrl, jnp.asarray(v["offset"]))
-    ts_bound = setup.ts_bound
+    # The bound scales with 1 / max(K_d) at a fixed q0; only a new q0 needs lambda_min again.
+    kd_max = float(np.max(np.asarray(ctrl.gains.Kd)))
+    ts_bound = setup.ts_bound * float(np.max(np.asarray(setup.controller.gains.Kd))) / kd_max
     if "q0" in v:
-        d0 = _initial_d(setup, q0)
-        if not np.all(np.isfinite(d0)):
+        d0, lam = _start(ctrl, jnp.asarray(setup.u0), jnp.asarray(q0))
+        if not np.all(np.isfinite(np.asarray(d0))):
             raise InputError(f"variants[{index}].q0", "gives a non-finite end-effector position")
-        ctrl = eqx.tree_at(lambda c: c.reference.d0, ctrl, jnp.asarray(d0))
-    if "q0" in v or "Kd" in v:
-        q_star = reduced_dynamics(ctrl.model, jnp.asarray(q0), jnp.asarray(z0)).Q
-        lam = float(jnp.linalg.eigvalsh(q_star)[0])
-        ts_bound = 2.0 * lam / float(np.max(np.asarray(ctrl.gains.Kd)))
-    return dataclasses.replace(
-        setup, controller=ctrl, q0=np.asarray(q0, float), z0=np.asarray(z0, float),
-        ts_bound=ts_bound,
-    )  # fmt: skip
+        if not float(lam) > 0:
+            raise InputError(
+                f"variants[{index}].q0",
+                f"the reduced inertia matrix Q*(q0) is not positive definite (smallest "
+                f"eigenvalue {float(lam):.3g})",
+            )
+        ctrl = eqx.tree_at(lambda c: c.reference.d0, ctrl, d0)
+        ts_bound = 2.0 * float(lam) / kd_max
+    return dataclasses.replace(setup, controller=ctrl, q0=q0, z0=z0, ts_bound=ts_bound)
 
 
 def _summary(setup: Setup, raw: RawSolution, name: str) -> dict[str, Any]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,7 +27,8 @@ from pathfollow.control.references import Reference
 from pathfollow.errors import InputError, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
-from pathfollow.robot import end_effector, make_robot, reduced_dynamics
+from pathfollow.robot import end_effector, make_robot
+from pathfollow.robot.reduction import reduced_mass_matrix
 from pathfollow.scenario import Scenario
 from pathfollow.sim.closed_loop import (
     RawSolution,
@@ -146,6 +148,18 @@ def _approach_jumps(rs) -> tuple[float, ...]:
     return (float(rs.approach.duration),) if rs.approach.kind == "quintic" else ()
 
 
+# Compiled (and kept in the persistent cache): evaluated op by op, the Hessian of the
+# kinetic energy behind Q* takes seconds.
+_reduced_mass = eqx.filter_jit(reduced_mass_matrix)
+
+
+@eqx.filter_jit
+def _start_pose(framed, model, u0, q0):
+    """Frame origin, frame and end effector at the start (compiled, as ``_reduced_mass``)."""
+    u = jnp.asarray(u0, dtype=float)
+    return framed.position(u), framed.frame(u).S, end_effector(model, q0)
+
+
 def prepare(scenario: Scenario) -> Setup:
     """Build path, frame, robot, references and controller; validate their consistency.
 
@@ -191,9 +205,7 @@ def prepare(scenario: Scenario) -> Setup:
     a = path.domain[0]
     u0 = a
     rs = scenario.reference
-    r0 = np.asarray(framed.position(jnp.asarray(u0)))
-    s0 = np.asarray(framed.frame(jnp.asarray(u0)).S)
-    p0 = np.asarray(end_effector(model, jnp.asarray(q0)))
+    r0, s0, p0 = (np.asarray(v) for v in _start_pose(framed, model, u0, jnp.asarray(q0)))
     d0 = s0.T @ (p0 - r0)
     if not np.all(np.isfinite(d0)):
         # Finite but huge q0 entries overflow the forward kinematics.
@@ -225,7 +237,7 @@ def prepare(scenario: Scenario) -> Setup:
         max_path_error=sim.max_path_error,
         knot_times=tuple(sorted({*(float(t) for t in knot_times), *_approach_jumps(rs)})),
     )
-    lam = float(jnp.linalg.eigvalsh(reduced_dynamics(model, jnp.asarray(q0), jnp.asarray(z0)).Q)[0])
+    lam = float(np.linalg.eigvalsh(np.asarray(_reduced_mass(model, jnp.asarray(q0))))[0])
     if not lam > 0:
         # A singular reduced inertia (e.g. zero masses and inertias together) makes the
         # dynamic law divide by zero; say so now rather than diverge at t = 0.

@@ -175,7 +175,9 @@ class SimulationSpec(_Strict):
     output_rate: PositiveFloat = 1000.0
     rtol: Annotated[float, Strict(), Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-8
     atol: PositiveFloat = 1e-10
-    solver: Literal["kvaerno5", "kvaerno4", "kvaerno3", "tsit5", "dopri8"] = "kvaerno5"
+    solver: Literal[
+        "kencarp5", "kencarp4", "kencarp3", "kvaerno5", "kvaerno4", "kvaerno3", "tsit5", "dopri8"
+    ] = "kencarp5"
     max_steps: StrictInt = Field(200_000, gt=0)
     t_end: PositiveFloat | None = None
     plant_step: PositiveFloat = 1e-4

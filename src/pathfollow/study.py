@@ -39,6 +39,9 @@ CASES: tuple[tuple[str, str], ...] = (
 OFFSET_DIRECTION = np.array([0.0, 1.0, 1.0]) / np.sqrt(2.0)
 OFFSETS: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1)
 SAMPLE_TIMES: tuple[float, ...] = (100e-6, 50e-6, 25e-6)
+KD_SCALES: tuple[float, ...] = (2.0, 4.0)
+#: The issue's bound on the path error; the recovery time is measured against it.
+RECOVERED_M = 1e-6
 
 
 def _first_knot_setup(name: str, margin: float = 0.5) -> tuple[Setup, float]:
@@ -60,25 +63,54 @@ def _continuous_rows(
     raws = simulate_continuous_batch(
         ctrls, np.tile(setup.q0, (n, 1)), np.tile(setup.z0, (n, 1)), setup.u0, setup.options
     )
-    rows = []
+    return [
+        _continuous_row(label, setup, ctrl, raw, knot_t, s, 1.0)
+        for s, ctrl, raw in zip(offsets, ctrls, raws, strict=True)
+    ]
+
+
+def _continuous_row(label, setup, ctrl, raw, knot_t, offset, kd_scale) -> dict:
+    tr = evaluate_outputs(ctrl, raw)
+    t = tr["t"]
+    err = np.linalg.norm(tr["d"] - tr["d_des"], axis=1)
     after = setup.controller.reference.approach_time() + 1.0
-    for s, ctrl, raw in zip(offsets, ctrls, raws, strict=True):
-        tr = evaluate_outputs(ctrl, raw)
-        err = np.linalg.norm(tr["d"] - tr["d_des"], axis=1)
-        rows.append(
-            {
-                "case": label,
-                "controller": "continuous, exact",
-                "offset_m": float(s),
-                "sample_time_s": 0.0,
-                "knot_time_s": knot_t,
-                "knot_jump": knot_control_jump(tr["t"], tr["controls"], [knot_t])[0],
-                "max_path_error_after_approach": float(np.max(err[tr["t"] >= after])),
-                "completed": raw.status == "completed",
-                "steps": int(raw.stats.get("num_steps", 0)),
-            }
-        )
-    return rows
+    before_knot = (t >= after) & (t < knot_t)
+    from_knot = t >= knot_t
+    # When the error is back below the issue's 1e-6 m for good; None: not within the run.
+    above = np.flatnonzero(from_knot & (err > RECOVERED_M))
+    recovery: float | None = 0.0
+    if above.size:
+        recovery = float(t[above[-1] + 1] - knot_t) if above[-1] + 1 < t.size else None
+    before = float(np.max(err[before_knot])) if before_knot.any() else None
+    return {
+        "case": label,
+        "controller": "continuous, exact",
+        "offset_m": float(offset),
+        "kd_scale": kd_scale,
+        "sample_time_s": 0.0,
+        "knot_time_s": knot_t,
+        "knot_jump": knot_control_jump(t, tr["controls"], [knot_t])[0],
+        "max_path_error_after_approach": float(np.max(err[t >= after])),
+        "max_path_error_before_knot": before,
+        "knot_kick_m": float(np.max(err[from_knot])),
+        "recovery_s": recovery,
+        "completed": raw.status == "completed",
+        "steps": int(raw.stats.get("num_steps", 0)),
+    }
+
+
+def _kd_rows(label: str, setup: Setup, knot_t: float, offset: float, scales) -> list[dict]:
+    """The knot kick of the path error against K_d: a velocity jump met by finite gains."""
+    base = _with_offset(setup, offset * OFFSET_DIRECTION)
+    ctrls = [eqx.tree_at(lambda c: c.gains.Kd, base, base.gains.Kd * k) for k in scales]
+    n = len(ctrls)
+    raws = simulate_continuous_batch(
+        ctrls, np.tile(setup.q0, (n, 1)), np.tile(setup.z0, (n, 1)), setup.u0, setup.options
+    )
+    return [
+        _continuous_row(label, setup, c, r, knot_t, offset, float(k))
+        for k, c, r in zip(scales, ctrls, raws, strict=True)
+    ]
 
 
 def _digital_rows(
@@ -109,6 +141,7 @@ def _digital_rows(
                 "knot_time_s": knot_t,
                 "knot_jump": jump,
                 "max_path_error_after_approach": None,
+                "kd_scale": 1.0,
                 "completed": raw.status == "completed",
                 "steps": int(raw.stats.get("samples", 0)),
             }
@@ -138,6 +171,9 @@ def knot_spike_study(
         setup, knot_t = _first_knot_setup(name)
         with console.status(f"knot spikes: {label}, continuous, offsets {list(offsets)} m"):
             rows += _continuous_rows(label, setup, knot_t, offsets)
+        if label == "Frenet k=3":
+            with console.status(f"knot spikes: {label}, K_d x {list(KD_SCALES)}"):
+                rows += _kd_rows(label, setup, knot_t, digital_offset, KD_SCALES)
         with console.status(
             f"knot spikes: {label}, digital, Ts = {[f'{t * 1e6:g} µs' for t in sample_times]}"
         ):
@@ -157,21 +193,32 @@ def _markdown(rows: list[dict]) -> str:
         return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.3g}"
 
     lines = [
-        "| case | controller | offset ‖d‖ [m] | Ts [µs] | knot jump "
-        "| max ‖d − d_d‖ after approach [m] |",
-        "|---|---|---|---|---|---|",
+        "| case | controller | offset ‖d‖ [m] | K_d × | Ts [µs] | knot jump "
+        "| max ‖d − d_d‖ after approach, before the knot [m] | from the knot on [m] "
+        "| back below 1e-6 m after [ms] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        cont = r["sample_time_s"] == 0.0
+        rec = r.get("recovery_s")
         lines.append(
-            f"| {r['case']} | {r['controller']} | {g(r['offset_m'])} | "
-            f"{g(r['sample_time_s'] * 1e6) if r['sample_time_s'] else '–'} | {g(r['knot_jump'])}"
+            f"| {r['case']} | {r['controller']} | {g(r['offset_m'])} | {g(r['kd_scale'])} | "
+            f"{g(r['sample_time_s'] * 1e6) if not cont else '–'} | {g(r['knot_jump'])}"
             f"{'' if r['completed'] else ' (run failed)'} "
-            f"| {g(r['max_path_error_after_approach'])} |"
+            f"| {g(r.get('max_path_error_before_knot'))} | {g(r.get('knot_kick_m'))} "
+            f"| {g(rec * 1e3) if cont and rec is not None else '–'} |"
         )
     lines += [
         "",
         "Knot jump: the largest change of any control (N·m or N) within ±2 output "
         "samples of the first knot crossing; offsets along (0, 1, 1)/√2 in the path frame.",
+        "",
+        "Path error from the knot on: with an offset, the Frenet frame of a C2 path turns "
+        "at a different rate on the two sides of the knot (the torsion jumps), so the "
+        "desired point r + S d_d has a velocity jump of ṡ |Δτ| |d| in space. Velocities "
+        "cannot jump, so e_d takes a kick proportional to |d| that shrinks as K_d grows "
+        "(the K_d × rows), then decays at K_k. Frenet on the C3 path and Bishop on the "
+        "C2 path have no such jump.",
         "",
         "![knot spikes](knot-spikes.png)",
     ]

@@ -51,14 +51,23 @@ def test_new_q0_moves_the_reference_start_like_prepare(short_setup):
     data["robot"]["q0"] = Q0
     alone = prepare(scenario_from_mapping(data))
     varied = variant_setup(short_setup, {"q0": Q0})
-    assert np.array_equal(
-        np.asarray(varied.controller.reference.d0), np.asarray(alone.controller.reference.d0)
+    # Compiled here, op by op in prepare(): equal to rounding.
+    np.testing.assert_allclose(
+        np.asarray(varied.controller.reference.d0),
+        np.asarray(alone.controller.reference.d0),
+        rtol=0,
+        atol=1e-13,
+    )
+    assert not np.allclose(
+        np.asarray(varied.controller.reference.d0), np.asarray(short_setup.controller.reference.d0)
     )
     assert varied.ts_bound == pytest.approx(alone.ts_bound, rel=1e-12)
 
 
 def test_scalar_gains_fill_every_axis(short_setup):
     varied = variant_setup(short_setup, {"Kd": 321.0, "Kk": 12.0})
+    # The digital bound 2 lambda_min / max(K_d) follows the new K_d.
+    assert varied.ts_bound == pytest.approx(short_setup.ts_bound * 500.0 / 321.0, rel=1e-12)
     assert np.array_equal(np.asarray(varied.controller.gains.Kd), np.full(5, 321.0))
     assert np.array_equal(np.asarray(varied.controller.gains.Kk), np.full(3, 12.0))
     # The base set-up is untouched (variants are copies).

@@ -17,6 +17,8 @@ from types import FrameType
 
 import typer
 
+from pathfollow import _jax
+
 # Each command lives in its own module and registers itself on import.
 from pathfollow.cli import _app, path_cmd, robot_cmd, run_cmd  # noqa: F401
 from pathfollow.cli._app import Interrupted, app
@@ -60,6 +62,9 @@ def main(argv: list[str] | None = None) -> None:
 
     Always ends with :class:`SystemExit` carrying the exit code.
     """
+    if argv is None:
+        # A console run owns its process: confine it to one core before JAX starts.
+        _jax.use_one_core()
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     while "--debug" in args:

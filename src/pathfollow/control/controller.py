@@ -15,6 +15,7 @@ import jax.numpy as jnp
 from pathfollow.control.laws import dynamic_law, kinematic_law
 from pathfollow.control.projection import Projection, project
 from pathfollow.control.references import Reference
+from pathfollow.geometry.bspline import Side
 from pathfollow.geometry.frames import FramedPath
 from pathfollow.robot import G_f, reduced_dynamics
 from pathfollow.robot.reduction import (
@@ -79,8 +80,13 @@ class PathFollowingController(eqx.Module):
     reference: Reference
     gains: Gains
 
-    def z_ref(self, q: jax.Array, u: jax.Array, t: jax.Array) -> tuple[jax.Array, tuple]:
+    def z_ref(
+        self, q: jax.Array, u: jax.Array, t: jax.Array, side: Side = "right"
+    ) -> tuple[jax.Array, tuple]:
         """Kinematic law z_ref(q, u, t) (eq. 26) and what it was computed from.
+
+        ``side`` picks the frame's one-sided limit at a knot (see
+        :func:`~pathfollow.control.projection.project`).
 
         Returns
         -------
@@ -89,7 +95,7 @@ class PathFollowingController(eqx.Module):
             ``(Projection, d_des)``.
         """
         ref = self.reference
-        proj = project(self.model, self.path, q, u, ref.udot(t))
+        proj = project(self.model, self.path, q, u, ref.udot(t), side)
         d_des = ref.d_des(t)
         zr = kinematic_law(proj, d_des, ref.d_des_dot(t), self.gains.Kk, self.gains.damping)
         return zr, (proj, d_des)

@@ -7,6 +7,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from pathfollow.geometry.bspline import Side
 from pathfollow.geometry.frames import FramedPath, FrameValue
 from pathfollow.robot import end_effector, jacobian_star
 from pathfollow.small_linalg import cholesky_solve, mm, mv, tmm
@@ -39,7 +40,14 @@ class Projection(NamedTuple):
     frame: FrameValue
 
 
-def project(model, path: FramedPath, q: jax.Array, u: jax.Array, udot: jax.Array) -> Projection:
+def project(
+    model,
+    path: FramedPath,
+    q: jax.Array,
+    u: jax.Array,
+    udot: jax.Array,
+    side: Side = "right",
+) -> Projection:
     """Non-orthogonal projection of the end effector onto the path frame at ``u`` (eq. 16-20).
 
     Parameters
@@ -54,9 +62,11 @@ def project(model, path: FramedPath, q: jax.Array, u: jax.Array, udot: jax.Array
         Path parameter of the frame origin (prescribed, not the closest point).
     udot : jax.Array, shape ()
         Path-parameter rate, so ``sdot = upsilon(u) udot``.
+    side : {"right", "left"}
+        At a knot, which span's frame: the one starting there or the one ending there.
     """
-    fv = path.frame(u)
-    r = path.position(u)
+    fv = path.frame(u, side)
+    r = path.position(u, side)
     p = end_effector(model, q)
     d = mv(fv.S.T, p - r)
     L = tmm(fv.S, jacobian_star(model, q))

@@ -15,8 +15,10 @@ One call of :meth:`RealTimeController.step` is
    (~6-7 us for a trivial executable of the same signature on the development machine);
 3. the arithmetic of the law itself: projection, pseudo-inverse, the exact ``zdot_ref``
    (one ``jax.jvp`` through the frame's third derivatives), ``Q*``, the Coriolis product,
-   gravity and one 5x5 solve, about a hundred small XLA kernels (~20 us; the Coriolis
+   gravity and one 5x5 solve, about a hundred small XLA kernels (~22 us; the Coriolis
    product and ``zdot_ref`` are most of it).
+
+In all ~30 us median per call on the 2-core development machine (p99 ~80 us under load).
 
 JAX's default *asynchronous* CPU dispatch hands every execution to a worker thread and
 wakes the caller when it is done; for a computation this small the two thread hand-offs

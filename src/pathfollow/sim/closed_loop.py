@@ -2,15 +2,17 @@
 
 Two controllers:
 
-* continuous: the law evaluated at every instant, ``zdot_ref`` exact; integrated by an
-  adaptive stiff solver (diffrax, Kvaerno5 by default: the paper's ``K_d = 500`` makes the
-  velocity-error modes decay at ~6000 1/s) that steps exactly onto the knot times, where
-  ``z_ref`` or its derivative is not smooth;
+* continuous: the law evaluated at every instant, ``zdot_ref`` exact. Substituting the law
+  into the plant leaves ``Q* e_z' = -(C* + K_d) e_z`` for the velocity error (eq. 29), so
+  the loop is integrated in error coordinates ``(q, e_z, u)`` by an IMEX method (diffrax
+  KenCarp5 by default): explicit in the smooth motion, implicit in the stiff ``e_z`` modes
+  (the paper's ``K_d = 500`` makes them decay at ~6000 1/s). The host cuts the run at the
+  knot times, where ``z_ref`` or its derivative is not smooth, and carries ``z`` across;
 * digital: the law sampled every ``Ts`` with zero-order hold, ``zdot_ref`` exact or by a
   backward difference between samples; the plant integrated between samples by RK4.
 
-Both are one compiled function each. The state is ``y = (q, z, u)``: configuration,
-auxiliary velocities and the path parameter.
+Each is one compiled function (the continuous one called once per segment). Saved states
+are ``y = (q, z, u)``: configuration, auxiliary velocities and the path parameter.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.control.controller import PathFollowingController
+from pathfollow.geometry.bspline import Side
 from pathfollow.robot import G_f
 from pathfollow.robot.reduction import (
     reduced_coriolis_product,
@@ -32,16 +35,21 @@ from pathfollow.robot.reduction import (
     reduced_input_matrix,
     reduced_mass_matrix,
 )
-from pathfollow.sim.progress import SinkProgressMeter, report
+from pathfollow.sim.progress import report
 from pathfollow.small_linalg import cholesky_solve, mv
 
 SOLVERS: dict[str, type] = {
+    "kencarp5": diffrax.KenCarp5,
+    "kencarp4": diffrax.KenCarp4,
+    "kencarp3": diffrax.KenCarp3,
     "kvaerno5": diffrax.Kvaerno5,
     "kvaerno4": diffrax.Kvaerno4,
     "kvaerno3": diffrax.Kvaerno3,
     "tsit5": diffrax.Tsit5,
     "dopri8": diffrax.Dopri8,
 }
+#: Methods that take the closed loop as explicit + implicit parts (diffrax MultiTerm).
+IMEX_SOLVERS: tuple[str, ...] = ("kencarp5", "kencarp4", "kencarp3")
 
 
 @dataclass(frozen=True)
@@ -59,7 +67,7 @@ class SimulationOptions:
     solver : str
         One of :data:`SOLVERS`.
     max_steps : int
-        Solver step budget.
+        Solver step budget of each segment (continuous controller).
     sample_time : float
         0 for the continuous controller; > 0 for the digital one (seconds).
     zdot_ref : str
@@ -70,7 +78,7 @@ class SimulationOptions:
         A run whose ``|d - d_d|`` exceeds this (m) has diverged.
     knot_times : tuple of float
         Times at which the vector field is not smooth (the frame origin crosses an interior
-        knot, the approach ends); the solver steps exactly onto them.
+        knot, the approach ends); the continuous run is cut there (see :func:`segment_plan`).
     newton_rtol, newton_atol : float
         Tolerances of the implicit solver's chord iteration.
     scan_kind : str or None
@@ -82,7 +90,7 @@ class SimulationOptions:
     output_rate: float = 1000.0
     rtol: float = 1e-8
     atol: float = 1e-10
-    solver: str = "kvaerno5"
+    solver: str = "kencarp5"
     max_steps: int = 200_000
     sample_time: float = 0.0
     zdot_ref: str = "exact"
@@ -195,11 +203,130 @@ def _acceptable(controller: PathFollowingController, t: jax.Array, y: jax.Array,
     return jnp.all(jnp.isfinite(y)) & (err < bound)
 
 
-def _continuous_impl(
+def error_coordinates(
+    controller: PathFollowingController, t: jax.Array, y: jax.Array, side: Side = "right"
+) -> jax.Array:
+    """``(q, z, u) -> (q, e_z, u)`` with ``e_z = z - z_ref(q, u, t)``, shape (n_q + n_z + 1,)."""
+    q, z, u = split_state(controller, y)
+    return jnp.concatenate([q, z - controller.z_ref(q, u, t, side)[0], u[None]])
+
+
+def physical_coordinates(
+    controller: PathFollowingController, t: jax.Array, x: jax.Array, side: Side = "right"
+) -> jax.Array:
+    """``(q, e_z, u) -> (q, z, u)``, the inverse of :func:`error_coordinates`."""
+    q, e_z, u = split_state(controller, x)
+    return jnp.concatenate([q, controller.z_ref(q, u, t, side)[0] + e_z, u[None]])
+
+
+def error_rhs_explicit(
+    controller: PathFollowingController, t: jax.Array, x: jax.Array
+) -> jax.Array:
+    """Non-stiff part of the closed loop in error coordinates ``x = (q, e_z, u)``.
+
+    With the law substituted (eq. 29, ``C_K* = 0``), ``Q* e_z' = -(C* + K_d) e_z``: the
+    velocity error obeys a linear homogeneous equation and ``zdot_ref`` is not needed at all.
+    This part is ``(G_f (z_ref + e_z), -Q*^-1 C* e_z, udot)``; the stiff ``-Q*^-1 K_d e_z`` is
+    :func:`error_rhs_implicit`. Their sum equals :func:`closed_loop_rhs` mapped through the
+    change of coordinates (tests hold them equal).
+    """
+    model = controller.model
+    q, e_z, u = split_state(controller, x)
+    z = controller.z_ref(q, u, t)[0] + e_z
+    e_dot = -cholesky_solve(
+        reduced_mass_matrix(model, q), reduced_coriolis_product(model, q, z, e_z)
+    )
+    return jnp.concatenate([mv(G_f(model, q), z), e_dot, controller.reference.udot(t)[None]])
+
+
+def error_rhs_implicit(
+    controller: PathFollowingController, t: jax.Array, x: jax.Array
+) -> jax.Array:
+    """Stiff part ``(0, -Q*^-1 K_d e_z, 0)``: the velocity-error modes, ~K_d / lambda(Q*) 1/s.
+
+    It needs no path evaluation, so the implicit stages of an IMEX method are cheap, and it
+    is linear in ``e_z`` (the chord iteration converges at once).
+    """
+    model = controller.model
+    q, e_z, _ = split_state(controller, x)
+    e_dot = -cholesky_solve(reduced_mass_matrix(model, q), controller.gains.Kd * e_z)
+    return jnp.concatenate([jnp.zeros_like(q), e_dot, jnp.zeros((1,), e_dot.dtype)])
+
+
+# Jitted so that each is traced once per compilation, however often diffrax calls it
+# while tracing its stages, Jacobian and step-size selection (a several-fold cut in the
+# time to build the program, which the persistent cache does not save).
+_explicit_jit = jax.jit(error_rhs_explicit)
+_implicit_jit = jax.jit(error_rhs_implicit)
+_acceptable_jit = jax.jit(lambda c, t, y, bound: _acceptable(c, t, y, bound))
+
+
+def _terms_and_solver(
+    solver_name: str, newton_rtol: float, newton_atol: float, scan_kind: str | None
+):
+    def explicit(t, x, c):
+        return _explicit_jit(c, t, x)
+
+    def implicit(t, x, c):
+        return _implicit_jit(c, t, x)
+
+    def both(t, x, c):
+        return explicit(t, x, c) + implicit(t, x, c)
+
+    solver_cls = SOLVERS[solver_name]
+    if issubclass(solver_cls, diffrax.AbstractImplicitSolver):
+        # The chord iteration gets its own tolerance, decoupled from the step's rtol/atol
+        # (diffrax's default, the step tolerance / 100, sits below the rounding noise of
+        # the right-hand side near the arm's stretched pose).
+        kwargs = dict(
+            root_finder=diffrax.VeryChord(rtol=newton_rtol, atol=newton_atol), scan_kind=scan_kind
+        )
+    else:
+        kwargs = dict(scan_kind=scan_kind)
+    solver = solver_cls(**kwargs)
+    if solver_name in IMEX_SOLVERS:
+        terms = diffrax.MultiTerm(diffrax.ODETerm(explicit), diffrax.ODETerm(implicit))
+    else:
+        terms = diffrax.ODETerm(both)
+    return terms, solver
+
+
+def _snap_to_break(controller: PathFollowingController, u: jax.Array) -> jax.Array:
+    """The nearest breakpoint if ``u`` lies within rounding of one, else ``u``."""
+    breaks = controller.path.data.breaks
+    nearest = breaks[jnp.argmin(jnp.abs(breaks - u))]
+    close = jnp.abs(nearest - u) <= 1e-9 * jnp.maximum(1.0, jnp.abs(u))
+    return jnp.where(close, nearest, u)
+
+
+def carry_across(controller: PathFollowingController, t: jax.Array, x: jax.Array) -> jax.Array:
+    """The error state just after ``t`` from the one just before (a segment boundary).
+
+    The velocities ``z`` are continuous, ``z_ref`` need not be: at a knot of a C2 path the
+    torsion jumps, and under an offset ``d != 0`` so does ``F`` and with it ``z_ref``. So
+    ``z`` is rebuilt with the left limit of ``z_ref`` and split again with the right one:
+    ``e_z+ = e_z- + z_ref(t-) - z_ref(t+)``. A path parameter within rounding of a knot is
+    put exactly on it, so that the two limits are taken there. Away from knots it is the
+    identity.
+
+    Parameters
+    ----------
+    t : jax.Array, shape ()
+    x : jax.Array, shape (n_q + n_z + 1,)
+        ``(q, e_z, u)`` at ``t`` from the left.
+    """
+    _, _, u = split_state(controller, x)
+    x = x.at[-1].set(_snap_to_break(controller, u))
+    y = physical_coordinates(controller, t, x, side="left")
+    return error_coordinates(controller, t, y, side="right")
+
+
+def _segment_impl(
     controller: PathFollowingController,
-    y0: jax.Array,
+    x0: jax.Array,
+    t0: jax.Array,
+    t1: jax.Array,
     ts: jax.Array,
-    jump_ts: jax.Array,
     rtol: float,
     atol: float,
     max_path_error: float,
@@ -209,63 +336,91 @@ def _continuous_impl(
     newton_atol: float,
     scan_kind: str | None,
 ):
-    term = diffrax.ODETerm(lambda t, y, args: closed_loop_rhs(args, t, y))
-    solver_cls = SOLVERS[solver_name]
-    if issubclass(solver_cls, diffrax.AbstractImplicitSolver):
-        # The Newton (chord) iteration gets its own, looser tolerance: near the arm's
-        # stretched pose L L^T is ill-conditioned and the right-hand side's rounding noise
-        # sits above diffrax's default (the step tolerance / 100), so every step would be
-        # "divergent" and rejected. The step's accuracy is still set by rtol/atol.
-        solver = solver_cls(
-            root_finder=diffrax.VeryChord(rtol=newton_rtol, atol=newton_atol),
-            scan_kind=scan_kind,
-        )
-    else:
-        solver = solver_cls(scan_kind=scan_kind)
-    pid = diffrax.PIDController(rtol=rtol, atol=atol)
-    stepsize = diffrax.ClipStepSizeController(pid, jump_ts=jump_ts)
+    """One segment ``[t0, t1]`` of the continuous loop in error coordinates.
 
-    def diverged(t, y, args, **kwargs):
-        return jnp.logical_not(_acceptable(args, t, y, max_path_error))
+    Returns the physical states at ``ts`` (inside ``[t0, t1]``), the error state to start
+    the next segment from (after the jump map at ``t1``), a status code and the solver
+    statistics.
+    """
+    terms, solver = _terms_and_solver(solver_name, newton_rtol, newton_atol, scan_kind)
+
+    def diverged(t, x, c, **kwargs):
+        return jnp.logical_not(_acceptable_jit(c, t, x, max_path_error))
 
     sol = diffrax.diffeqsolve(
-        term,
+        terms,
         solver,
-        t0=ts[0],
-        t1=ts[-1],
-        dt0=1e-5,
-        y0=y0,
+        t0=t0,
+        t1=t1,
+        dt0=None,
+        y0=x0,
         args=controller,
-        saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=stepsize,
+        saveat=diffrax.SaveAt(ts=ts, t1=True),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
         event=diffrax.Event(diverged),
         max_steps=max_steps,
         throw=False,
-        progress_meter=SinkProgressMeter(minimum_increase=0.01),
     )
-    # 0 success, 1 divergence event, 2 solver failure: plain integers survive jax.vmap.
+    xs, x_end = sol.ys[:-1], sol.ys[-1]
+    ys = jax.vmap(lambda t, x: physical_coordinates(controller, t, x))(ts, xs)
+    x_next = carry_across(controller, t1, x_end)
     code = jnp.where(
         sol.result == diffrax.RESULTS.successful,
         0,
         jnp.where(sol.result == diffrax.RESULTS.event_occurred, 1, 2),
     )
-    return sol.ys, code, sol.stats
+    return ys, x_next, code, sol.stats
 
 
-_solve_continuous = eqx.filter_jit(_continuous_impl)
+_solve_segment = eqx.filter_jit(_segment_impl)
 
 
 @eqx.filter_jit
-def _solve_continuous_batch(controllers: PathFollowingController, y0s: jax.Array, *static):
-    return jax.vmap(lambda c, y: _continuous_impl(c, y, *static))(controllers, y0s)
+def _solve_segment_batch(controllers: PathFollowingController, x0s: jax.Array, *rest):
+    t0, t1, ts, *static = rest
+    return jax.vmap(lambda c, x: _segment_impl(c, x, t0, t1, ts, *static))(controllers, x0s)
 
 
-def _continuous_args(options: SimulationOptions) -> tuple:
+@eqx.filter_jit
+def _to_error(controller: PathFollowingController, y0: jax.Array) -> jax.Array:
+    return error_coordinates(controller, jnp.asarray(0.0), y0)
+
+
+@eqx.filter_jit
+def _to_error_batch(controllers: PathFollowingController, y0s: jax.Array) -> jax.Array:
+    return jax.vmap(lambda c, y: error_coordinates(c, jnp.asarray(0.0), y))(controllers, y0s)
+
+
+#: Segments the run is cut into besides the knots: each ends with a progress report.
+PROGRESS_SEGMENTS = 20
+
+
+def segment_plan(options: SimulationOptions) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Where the continuous run restarts the solver, and which samples each segment saves.
+
+    Boundaries are the knot times (where ``z_ref`` may jump and the vector field is not
+    smooth) and :data:`PROGRESS_SEGMENTS` even cuts; cuts within 1 ms of a knot are dropped.
+
+    Returns
+    -------
+    bounds : numpy.ndarray, shape (K + 1,)
+        ``0 = b_0 < ... < b_K = t_end``.
+    index : list of numpy.ndarray
+        Indices into :meth:`SimulationOptions.output_times` saved by segment k: those with
+        ``b_k <= t < b_{k+1}`` (the last segment also saves ``t_end``).
+    """
     ts = options.output_times()
-    knots = np.array([k for k in options.knot_times if 0.0 < k < options.t_end], dtype=float)
+    t_end = float(ts[-1])
+    knots = sorted({float(k) for k in options.knot_times if 0.0 < k < t_end})
+    cuts = [t_end * i / PROGRESS_SEGMENTS for i in range(1, PROGRESS_SEGMENTS)]
+    cuts = [c for c in cuts if all(abs(c - k) > 1e-3 for k in knots)]
+    bounds = np.array(sorted({0.0, t_end, *knots, *cuts}))
+    seg = np.clip(np.searchsorted(bounds, ts, side="right") - 1, 0, len(bounds) - 2)
+    return bounds, [np.flatnonzero(seg == k) for k in range(len(bounds) - 1)]
+
+
+def _static_args(options: SimulationOptions) -> tuple:
     return (
-        jnp.asarray(ts),
-        jnp.asarray(knots) if knots.size else None,
         options.rtol,
         options.atol,
         options.max_path_error,
@@ -277,6 +432,43 @@ def _continuous_args(options: SimulationOptions) -> tuple:
     )
 
 
+def _run_segments(solve, x0: jax.Array, options: SimulationOptions, batch: int | None):
+    """Drive ``solve`` over :func:`segment_plan` from the host; returns stacked results.
+
+    Shapes carry a leading batch axis when ``batch`` is not None. Members that stop (an
+    event, a solver failure) keep their code; later segments start from their last state.
+    """
+    ts = options.output_times()
+    bounds, index = segment_plan(options)
+    width = max(1, max(len(i) for i in index))
+    lead = () if batch is None else (batch,)
+    n_y = x0.shape[-1]
+    ys = np.full((*lead, ts.size, n_y), np.nan)
+    code = np.zeros(lead, dtype=int)
+    totals: dict[str, np.ndarray] = {}
+    x = x0
+    static = _static_args(options)
+    report(0.0)
+    for k, idx in enumerate(index):
+        t0, t1 = bounds[k], bounds[k + 1]
+        # Fixed width (padded with t1) so every segment reuses one compilation.
+        seg_ts = np.full(width, t1)
+        seg_ts[: idx.size] = ts[idx]
+        out, x, c, stats = solve(x, jnp.asarray(t0), jnp.asarray(t1), jnp.asarray(seg_ts), *static)
+        out, c = np.asarray(out), np.asarray(c)
+        running = code == 0
+        ys[..., idx, :] = np.where(running[..., None, None], out[..., : idx.size, :], np.nan)
+        code = np.where(running, c, code)
+        for key, v in stats.items():
+            v = np.asarray(v)
+            if v.shape == lead and key.startswith("num_"):
+                totals[key] = totals.get(key, 0) + np.where(running, v, 0)
+        report(t1 / bounds[-1])
+        if not np.any(code == 0):
+            break
+    return ys, code, totals
+
+
 def _continuous_solution(ts: np.ndarray, ys: np.ndarray, code: int, stats: dict) -> RawSolution:
     finite = np.all(np.isfinite(ys), axis=1)
     status = ("completed", "diverged", "solver-failed")[int(code)]
@@ -285,7 +477,7 @@ def _continuous_solution(ts: np.ndarray, ys: np.ndarray, code: int, stats: dict)
         status = "diverged" if status == "completed" else status
         bad = np.flatnonzero(~finite)
         t_fail = float(ts[bad[0]]) if bad.size else float(ts[-1])
-    st = {k: int(np.asarray(v)) for k, v in stats.items() if np.ndim(v) == 0}
+    st = {k: int(np.asarray(v)) for k, v in stats.items()}
     st["result"] = {
         "completed": "",
         "diverged": "divergence event",
@@ -303,6 +495,12 @@ def simulate_continuous(
 ) -> RawSolution:
     """Integrate the closed loop with the continuous controller (exact zdot_ref).
 
+    The loop is integrated in error coordinates ``(q, e_z, u)`` (see
+    :func:`error_rhs_explicit`), by default with the IMEX method KenCarp5: explicit in the
+    smooth motion, implicit in the stiff velocity-error modes. It restarts at every knot
+    time, where ``z`` is carried across and ``e_z`` re-split with the right-hand limit of
+    ``z_ref``. Saved states are physical ``(q, z, u)``.
+
     Parameters
     ----------
     controller
@@ -315,9 +513,13 @@ def simulate_continuous(
         Solver settings; ``sample_time`` must be 0.
     """
     y0 = jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
-    args = _continuous_args(options)
-    ys, result, stats = _solve_continuous(controller, y0, *args)
-    return _continuous_solution(np.asarray(args[0]), np.asarray(ys), result, stats)
+    x0 = _to_error(controller, y0)
+
+    def solve(x, *rest):
+        return _solve_segment(controller, x, *rest)
+
+    ys, code, stats = _run_segments(solve, x0, options, None)
+    return _continuous_solution(options.output_times(), ys, int(code), stats)
 
 
 def simulate_continuous_batch(
@@ -331,7 +533,8 @@ def simulate_continuous_batch(
 
     The controllers must share their structure (path shape, frame kind, robot model) and
     may differ in every array: gains, references (offset, approach), initial state.
-    Each member keeps its own adaptive step size; the batch runs until the last finishes.
+    Each member keeps its own adaptive step size; each segment runs until its last member
+    finishes it.
 
     Parameters
     ----------
@@ -348,15 +551,17 @@ def simulate_continuous_batch(
         [jnp.asarray(q0s, float), jnp.asarray(z0s, float), jnp.full((len(controllers), 1), u0)],
         axis=1,
     )
-    args = _continuous_args(options)
-    ys, results, stats = _solve_continuous_batch(stacked, y0s, *args)
-    ts = np.asarray(args[0])
-    ys = np.asarray(ys)
-    out = []
-    for i in range(len(controllers)):
-        st = {k: np.asarray(v)[i] for k, v in stats.items() if np.ndim(v) == 1}
-        out.append(_continuous_solution(ts, ys[i], int(np.asarray(results)[i]), st))
-    return out
+    x0s = _to_error_batch(stacked, y0s)
+
+    def solve(x, *rest):
+        return _solve_segment_batch(stacked, x, *rest)
+
+    ys, codes, stats = _run_segments(solve, x0s, options, len(controllers))
+    ts = options.output_times()
+    return [
+        _continuous_solution(ts, ys[i], int(codes[i]), {k: v[i] for k, v in stats.items()})
+        for i in range(len(controllers))
+    ]
 
 
 def _rk4(f, y: jax.Array, h: jax.Array) -> jax.Array:

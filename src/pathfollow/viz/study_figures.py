@@ -31,7 +31,11 @@ def knot_spike_figure(rows: list[dict], out: str | os.PathLike[str]) -> Path:
     ax_a, ax_b = fig.subplots(1, 2)
     floor = 1e-6
     for case, style in CASE_STYLE.items():
-        cont = [r for r in rows if r["case"] == case and r["sample_time_s"] == 0.0]
+        cont = [
+            r
+            for r in rows
+            if r["case"] == case and r["sample_time_s"] == 0.0 and r.get("kd_scale", 1.0) == 1.0
+        ]
         if cont:
             x = [r["offset_m"] for r in cont]
             y = [max(r["knot_jump"], floor) for r in cont]
