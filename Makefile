@@ -16,7 +16,7 @@ demo: $(STAMP)
 	$(BIN)/pathfollow paper --out results/paper
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

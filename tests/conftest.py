@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 from pathfollow import _jax
 
 # As the console command does: one core, so XLA:CPU's pool has one worker (see use_one_core).
-_jax.use_one_core()
+# pytest-xdist workers (gw0, gw1, ...) take one core each.
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+_jax.use_one_core(int(_worker[2:]) if _worker.startswith("gw") else None)
 # Compiled closed loops are reused across test modules and across test sessions.
 _jax.enable_compilation_cache()

@@ -56,7 +56,7 @@ def enable_compilation_cache(directory: str | os.PathLike[str] | None = None) ->
     return path
 
 
-def use_one_core() -> bool:
+def use_one_core(index: int | None = None) -> bool:
     """Confine this process to one CPU core, before JAX starts its CPU backend.
 
     The closed loop is a long chain of tiny kernels. XLA:CPU sizes its worker pool by the
@@ -65,6 +65,12 @@ def use_one_core() -> bool:
     (so the pool has one worker), the paper-k4 solve takes about half the wall time and
     varies far less (benchmarks/README.md). Must run before the first JAX computation;
     ``PATHFOLLOW_ONE_CORE=0`` leaves the affinity alone.
+
+    Parameters
+    ----------
+    index
+        Which of the allowed cores (modulo their number), for processes started side by
+        side (test workers); default: the core the process is running on now.
 
     Returns
     -------
@@ -76,7 +82,8 @@ def use_one_core() -> bool:
     cpus = os.sched_getaffinity(0)
     if len(cpus) <= 1:
         return False
-    os.sched_setaffinity(0, {_current_cpu(cpus)})
+    core = sorted(cpus)[index % len(cpus)] if index is not None else _current_cpu(cpus)
+    os.sched_setaffinity(0, {core})
     return True
 
 

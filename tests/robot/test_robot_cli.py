@@ -36,7 +36,8 @@ def test_urdf_export_is_atomic_and_pinocchio_parses_it(tmp_path: Path, capsys):
     pin = pytest.importorskip("pinocchio", reason="Pinocchio absent")
     target = tmp_path / "sub" / "robot.urdf"
     assert run(["robot", "unicycle-rpr", "--urdf", str(target)]) == 0
-    assert str(target) in capsys.readouterr().out
+    # rich wraps a long path at the console width (narrower under pytest-xdist).
+    assert str(target) in capsys.readouterr().out.replace("\n", "")
     text = target.read_text()
     assert text == to_urdf(UnicycleRPRParams())
     assert os.listdir(target.parent) == ["robot.urdf"]  # no temporary file left behind

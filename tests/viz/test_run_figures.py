@@ -116,7 +116,7 @@ def test_failed_save_leaves_the_old_file_intact(
 
     def broken_savefig(self: Figure, fname: object, **kwargs: object) -> None:
         # Write part of a file first, as an interrupted save would.
-        fname.write(b"\x89PNG partial")  # type: ignore[attr-defined]
+        Path(fname).write_bytes(b"\x89PNG partial")  # type: ignore[arg-type]
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(Figure, "savefig", broken_savefig)

@@ -9,7 +9,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -43,15 +45,23 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
     the rename is atomic), flushed to disk before the rename, and removed if the body
     raises anything, including ``KeyboardInterrupt``. Only ``SIGKILL`` or a power cut can
     leave one behind; ``target`` itself is then still the previous, complete version.
-    The temporary name keeps ``suffix`` (e.g. ``".png"``) so writers that pick a format
-    from the extension still work.
+    Every temporary name ends in ``.tmp`` (easy to find and clean up), so writers must be
+    told the format rather than guess it from the extension; ``suffix`` (e.g. ``".png"``)
+    only makes the name say what it holds.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix + ".tmp", dir=target.parent)
-    tmp_path = Path(tmp)
+    # Ctrl-C right after mkstemp returns, before the try below, would leave the file: hold
+    # SIGINT/SIGTERM back until the clean-up is in place (a pending one is raised inside).
+    held = _hold_signals()
+    tmp_path: Path | None = None
     try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=suffix + ".tmp", dir=target.parent
+        )
+        tmp_path = Path(tmp)
         os.close(fd)
+        _release_signals(held)
         yield tmp_path
         with open(tmp_path, "rb") as fh:
             os.fsync(fh.fileno())
@@ -59,8 +69,24 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
         os.replace(tmp_path, target)
         _fsync_dir(target.parent)
     finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
+        _release_signals(held)
+        if tmp_path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                tmp_path.unlink()
+
+
+_HELD = {signal.SIGINT, signal.SIGTERM}
+
+
+def _hold_signals() -> set[signal.Signals] | None:
+    if threading.current_thread() is not threading.main_thread():
+        return None  # Python runs signal handlers in the main thread only
+    return signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+
+
+def _release_signals(previous: set[signal.Signals] | None) -> None:
+    if previous is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def write_text_atomic(target: str | os.PathLike[str], text: str) -> Path:

@@ -13,10 +13,8 @@ is selected and nothing stays registered after a call.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -30,6 +28,7 @@ from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from PIL import Image
 
+from pathfollow.sim.io import atomic_path
 from pathfollow.viz.run_figures import (
     DEFAULT_DPI,
     FRAME_COLORS,
@@ -273,6 +272,7 @@ class _BlittedGifWriter(PillowWriter):
         if self._images:
             self._images[0].save(
                 self.outfile,
+                format="GIF",  # the temporary name ends in .tmp
                 save_all=True,
                 append_images=self._images[1:],
                 duration=round(1000 / self.fps),
@@ -415,23 +415,16 @@ def write_animation(
         for artist in moving:
             ax.draw_artist(artist)
 
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp.gif")
-    os.close(fd)
     try:
-        writer = _BlittedGifWriter(fps=fps)
-        with writer.saving(fig, tmp, fig.dpi):
-            # The palette comes from the last instant, where the whole trace is drawn.
-            render(int(frames[-1]))
-            writer.fix_palette(_KEY_COLORS)
-            for k in frames:
-                render(int(k))
-                writer.grab_frame()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+        with atomic_path(out, suffix=".gif") as tmp:
+            writer = _BlittedGifWriter(fps=fps)
+            with writer.saving(fig, str(tmp), fig.dpi):
+                # The palette comes from the last instant, where the whole trace is drawn.
+                render(int(frames[-1]))
+                writer.fix_palette(_KEY_COLORS)
+                for k in frames:
+                    render(int(k))
+                    writer.grab_frame()
     finally:
         fig.clear()
     return out

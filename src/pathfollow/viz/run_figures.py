@@ -18,9 +18,7 @@ Trajectory arrays (N samples)::
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,6 +27,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+
+from pathfollow.sim.io import atomic_path
 
 __all__ = [
     "RUN_FIGURE_NAMES",
@@ -863,23 +863,12 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float = DEFAU
         The destination.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix.lstrip(".").lower() or "png"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with atomic_path(path, suffix=path.suffix) as tmp:
             # "tight" trims the white margins mplot3d leaves and takes back in the 3D
             # axis labels that a zoomed box pushes past the figure's edge.
-            fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp makes the file private (0600); results are meant to be shared.
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+            fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
     finally:
         fig.clear()
     return path

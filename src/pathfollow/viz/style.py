@@ -7,13 +7,13 @@ registry to leak into.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from matplotlib.figure import Figure
+
+from pathfollow.sim.io import atomic_path
 
 DPI = 130
 #: T, N, B arrows (the Frenet frame's usual colours; Bishop: T, N1, N2).
@@ -51,17 +51,9 @@ def save_figure(fig: Figure, out: str | os.PathLike[str], dpi: float = DPI) -> P
         ``out``.
     """
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".png.tmp")
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; results are meant to be shared
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+        with atomic_path(out, suffix=".png") as tmp:
+            fig.savefig(tmp, format="png", dpi=dpi)
     finally:
         fig.clear()
     return out
