@@ -173,7 +173,7 @@ def _cache_listing(folder: str | None) -> dict[str, Any]:
         "bytes": sum(p.stat().st_size for p in files),
         "largest": [p.name.split("-")[0] for p in big],
         # The closed loop's executable is what a cached cold start needs above all.
-        "solve_cached": any("continuous" in p.name for p in files),
+        "solve_cached": any("_segment_impl" in p.name for p in files),
     }
 
 

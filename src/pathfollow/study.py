@@ -56,16 +56,20 @@ def _with_offset(setup: Setup, offset: np.ndarray):
 
 
 def _continuous_rows(
-    label: str, setup: Setup, knot_t: float, offsets: tuple[float, ...]
+    label: str, setup: Setup, knot_t: float, variants: list[tuple[float, float]]
 ) -> list[dict]:
-    ctrls = [_with_offset(setup, s * OFFSET_DIRECTION) for s in offsets]
+    """One vmapped batch over ``(offset |d|, K_d scale)`` pairs."""
+    ctrls = []
+    for offset, kd_scale in variants:
+        c = _with_offset(setup, offset * OFFSET_DIRECTION)
+        ctrls.append(eqx.tree_at(lambda c: c.gains.Kd, c, c.gains.Kd * kd_scale))
     n = len(ctrls)
     raws = simulate_continuous_batch(
         ctrls, np.tile(setup.q0, (n, 1)), np.tile(setup.z0, (n, 1)), setup.u0, setup.options
     )
     return [
-        _continuous_row(label, setup, ctrl, raw, knot_t, s, 1.0)
-        for s, ctrl, raw in zip(offsets, ctrls, raws, strict=True)
+        _continuous_row(label, setup, ctrl, raw, knot_t, offset, kd_scale)
+        for (offset, kd_scale), ctrl, raw in zip(variants, ctrls, raws, strict=True)
     ]
 
 
@@ -97,20 +101,6 @@ def _continuous_row(label, setup, ctrl, raw, knot_t, offset, kd_scale) -> dict:
         "completed": raw.status == "completed",
         "steps": int(raw.stats.get("num_steps", 0)),
     }
-
-
-def _kd_rows(label: str, setup: Setup, knot_t: float, offset: float, scales) -> list[dict]:
-    """The knot kick of the path error against K_d: a velocity jump met by finite gains."""
-    base = _with_offset(setup, offset * OFFSET_DIRECTION)
-    ctrls = [eqx.tree_at(lambda c: c.gains.Kd, base, base.gains.Kd * k) for k in scales]
-    n = len(ctrls)
-    raws = simulate_continuous_batch(
-        ctrls, np.tile(setup.q0, (n, 1)), np.tile(setup.z0, (n, 1)), setup.u0, setup.options
-    )
-    return [
-        _continuous_row(label, setup, c, r, knot_t, offset, float(k))
-        for k, c, r in zip(scales, ctrls, raws, strict=True)
-    ]
 
 
 def _digital_rows(
@@ -170,10 +160,11 @@ def knot_spike_study(
     for label, name in CASES:
         setup, knot_t = _first_knot_setup(name)
         with console.status(f"knot spikes: {label}, continuous, offsets {list(offsets)} m"):
-            rows += _continuous_rows(label, setup, knot_t, offsets)
-        if label == "Frenet k=3":
-            with console.status(f"knot spikes: {label}, K_d x {list(KD_SCALES)}"):
-                rows += _kd_rows(label, setup, knot_t, digital_offset, KD_SCALES)
+            variants = [(s, 1.0) for s in offsets]
+            if label == "Frenet k=3":
+                # The kick of the path error against K_d (same batch: one compilation).
+                variants += [(digital_offset, k) for k in KD_SCALES]
+            rows += _continuous_rows(label, setup, knot_t, variants)
         with console.status(
             f"knot spikes: {label}, digital, Ts = {[f'{t * 1e6:g} µs' for t in sample_times]}"
         ):
