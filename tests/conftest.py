@@ -12,3 +12,8 @@ _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
 _jax.use_one_core(int(_worker[2:]) if _worker.startswith("gw") else None)
 # Compiled closed loops are reused across test modules and across test sessions.
 _jax.enable_compilation_cache()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Slow (closed-loop) modules first, so parallel workers do not end with one long file."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
