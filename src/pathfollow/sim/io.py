@@ -9,9 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
-import tempfile
-import threading
+import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -51,17 +49,17 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    # Ctrl-C right after mkstemp returns, before the try below, would leave the file: hold
-    # SIGINT/SIGTERM back until the clean-up is in place (a pending one is raised inside).
-    held = _hold_signals()
     tmp_path: Path | None = None
     try:
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{target.name}.", suffix=suffix + ".tmp", dir=target.parent
-        )
-        tmp_path = Path(tmp)
-        os.close(fd)
-        _release_signals(held)
+        # The name is chosen before the file exists, so a Ctrl-C at any instant from here
+        # on (even between creating the file and returning from the call that created it)
+        # finds it in tmp_path and removes it; mkstemp offers no such instant.
+        while tmp_path is None:
+            tmp_path = target.parent / f".{target.name}.{secrets.token_hex(6)}{suffix}.tmp"
+            try:
+                os.close(os.open(tmp_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            except FileExistsError:
+                tmp_path = None  # somebody else's file: not ours to remove
         yield tmp_path
         with open(tmp_path, "rb") as fh:
             os.fsync(fh.fileno())
@@ -69,24 +67,9 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
         os.replace(tmp_path, target)
         _fsync_dir(target.parent)
     finally:
-        _release_signals(held)
         if tmp_path is not None:
             with contextlib.suppress(FileNotFoundError):
                 tmp_path.unlink()
-
-
-_HELD = {signal.SIGINT, signal.SIGTERM}
-
-
-def _hold_signals() -> set[signal.Signals] | None:
-    if threading.current_thread() is not threading.main_thread():
-        return None  # Python runs signal handlers in the main thread only
-    return signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-
-
-def _release_signals(previous: set[signal.Signals] | None) -> None:
-    if previous is not None:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def write_text_atomic(target: str | os.PathLike[str], text: str) -> Path:
