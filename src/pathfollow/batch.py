@@ -16,15 +16,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pathfollow.control.controller import PathFollowingController
 from pathfollow.errors import InputError
-from pathfollow.robot import end_effector
-from pathfollow.robot.reduction import reduced_mass_matrix
-from pathfollow.runner import Setup, failure_message
+from pathfollow.runner import Setup, failure_message, start_state
 from pathfollow.sim.closed_loop import (
     RawSolution,
     SimulationOptions,
@@ -138,18 +134,6 @@ def validate_variant(setup: Setup, variant: Mapping[str, Any], index: int = 0) -
     return out
 
 
-@eqx.filter_jit
-def _start(controller: PathFollowingController, u0: jax.Array, q0: jax.Array):
-    """``d(0) = S(u0)^T (p(q0) - r(u0))`` and ``lambda_min(Q*(q0))``, as prepare() has them.
-
-    Compiled once per model structure: run eagerly, op by op, these take seconds per
-    variant (the mass matrix is a Hessian by autodiff).
-    """
-    framed = controller.path
-    d0 = framed.frame(u0).S.T @ (end_effector(controller.model, q0) - framed.position(u0))
-    return d0, jnp.linalg.eigvalsh(reduced_mass_matrix(controller.model, q0))[0]
-
-
 def variant_setup(setup: Setup, variant: Mapping[str, Any], index: int = 0) -> Setup:
     """The base set-up with one variant applied (validated, see :func:`validate_variant`).
 
@@ -171,7 +155,7 @@ def variant_setup(setup: Setup, variant: Mapping[str, Any], index: int = 0) -> S
     kd_max = float(np.max(np.asarray(ctrl.gains.Kd)))
     ts_bound = setup.ts_bound * float(np.max(np.asarray(setup.controller.gains.Kd))) / kd_max
     if "q0" in v:
-        d0, lam = _start(ctrl, jnp.asarray(setup.u0), jnp.asarray(q0))
+        d0, _, lam = start_state(ctrl.path, ctrl.model, setup.u0, q0)
         if not np.all(np.isfinite(np.asarray(d0))):
             raise InputError(f"variants[{index}].q0", "gives a non-finite end-effector position")
         if not float(lam) > 0:
@@ -180,7 +164,7 @@ def variant_setup(setup: Setup, variant: Mapping[str, Any], index: int = 0) -> S
                 f"the reduced inertia matrix Q*(q0) is not positive definite (smallest "
                 f"eigenvalue {float(lam):.3g})",
             )
-        ctrl = eqx.tree_at(lambda c: c.reference.d0, ctrl, d0)
+        ctrl = eqx.tree_at(lambda c: c.reference.d0, ctrl, jnp.asarray(d0))
         ts_bound = 2.0 * float(lam) / kd_max
     return dataclasses.replace(setup, controller=ctrl, q0=q0, z0=z0, ts_bound=ts_bound)
 

@@ -148,16 +148,36 @@ def _approach_jumps(rs) -> tuple[float, ...]:
     return (float(rs.approach.duration),) if rs.approach.kind == "quintic" else ()
 
 
-# Compiled (and kept in the persistent cache): evaluated op by op, the Hessian of the
-# kinetic energy behind Q* takes seconds.
-_reduced_mass = eqx.filter_jit(reduced_mass_matrix)
-
-
 @eqx.filter_jit
-def _start_pose(framed, model, u0, q0):
-    """Frame origin, frame and end effector at the start (compiled, as ``_reduced_mass``)."""
+def _start_terms(framed, model, u0, q0):
     u = jnp.asarray(u0, dtype=float)
-    return framed.position(u), framed.frame(u).S, end_effector(model, q0)
+    return (
+        framed.position(u),
+        framed.frame(u).S,
+        end_effector(model, q0),
+        reduced_mass_matrix(model, q0),
+    )
+
+
+def start_state(framed, model, u0: float, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """``d(0) = S(u0)^T (p(q0) - r(u0))``, ``p(q0)`` and ``lambda_min(Q*(q0))``.
+
+    Shared by :func:`prepare` and the batch variants, so both start from the same numbers.
+    The terms are compiled (and kept in the persistent cache): evaluated op by op, the
+    Hessian of the kinetic energy behind ``Q*`` takes seconds.
+
+    Returns
+    -------
+    d0 : numpy.ndarray, shape (3,)
+    p0 : numpy.ndarray, shape (3,)
+    lam : float
+        NaN when ``Q*(q0)`` is not finite.
+    """
+    r0, s0, p0, q_star = (
+        np.asarray(v) for v in _start_terms(framed, model, u0, jnp.asarray(q0, dtype=float))
+    )
+    lam = float(np.linalg.eigvalsh(q_star)[0]) if np.all(np.isfinite(q_star)) else float("nan")
+    return s0.T @ (p0 - r0), p0, lam
 
 
 def prepare(scenario: Scenario) -> Setup:
@@ -205,8 +225,7 @@ def prepare(scenario: Scenario) -> Setup:
     a = path.domain[0]
     u0 = a
     rs = scenario.reference
-    r0, s0, p0 = (np.asarray(v) for v in _start_pose(framed, model, u0, jnp.asarray(q0)))
-    d0 = s0.T @ (p0 - r0)
+    d0, p0, lam = start_state(framed, model, u0, q0)
     if not np.all(np.isfinite(d0)):
         # Finite but huge q0 entries overflow the forward kinematics.
         raise InputError(
@@ -237,7 +256,6 @@ def prepare(scenario: Scenario) -> Setup:
         max_path_error=sim.max_path_error,
         knot_times=tuple(sorted({*(float(t) for t in knot_times), *_approach_jumps(rs)})),
     )
-    lam = float(np.linalg.eigvalsh(np.asarray(_reduced_mass(model, jnp.asarray(q0))))[0])
     if not lam > 0:
         # A singular reduced inertia (e.g. zero masses and inertias together) makes the
         # dynamic law divide by zero; say so now rather than diverge at t = 0.

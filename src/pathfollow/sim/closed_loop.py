@@ -258,7 +258,6 @@ def error_rhs_implicit(
 # time to build the program, which the persistent cache does not save).
 _explicit_jit = jax.jit(error_rhs_explicit)
 _implicit_jit = jax.jit(error_rhs_implicit)
-_acceptable_jit = jax.jit(lambda c, t, y, bound: _acceptable(c, t, y, bound))
 
 
 def _terms_and_solver(
@@ -345,7 +344,7 @@ def _segment_impl(
     terms, solver = _terms_and_solver(solver_name, newton_rtol, newton_atol, scan_kind)
 
     def diverged(t, x, c, **kwargs):
-        return jnp.logical_not(_acceptable_jit(c, t, x, max_path_error))
+        return jnp.logical_not(_acceptable(c, t, x, max_path_error))
 
     sol = diffrax.diffeqsolve(
         terms,
