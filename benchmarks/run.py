@@ -65,11 +65,14 @@ NAMES: tuple[str, ...] = (
     "paper_k4_cold",
     "paper_k4_cold_cached",
     "paper_k4_warm",
+    "paper_k4_mismatch_warm",
     "batch_256",
 )
 #: name -> (target, unit, how the target reads).
 TARGETS: dict[str, tuple[float | None, str, str]] = {
     "paper_k4_warm": (1.0, "s", "<= 1 s"),
+    # Issue 11: a mismatched plant costs at most twice the matched run (ratio of medians).
+    "paper_k4_mismatch_warm": (2.0, "x", "<= 2x paper_k4_warm"),
     "paper_k4_cold": (10.0, "s", "<= 10 s"),
     "paper_k4_cold_cached": (3.0, "s", "<= 3 s"),
     "step_api": (20.0, "us", "<= 20 us"),
@@ -177,13 +180,13 @@ def _cache_listing(folder: str | None) -> dict[str, Any]:
     }
 
 
-def _setup(t_end: float | None):
+def _setup(t_end: float | None, scenario: str = "paper-k4"):
     import dataclasses
 
     from pathfollow.runner import prepare
     from pathfollow.scenario import load_scenario
 
-    setup = prepare(load_scenario("paper-k4"))
+    setup = prepare(load_scenario(scenario))
     if t_end is not None and t_end != setup.options.t_end:
         setup = dataclasses.replace(setup, options=dataclasses.replace(setup.options, t_end=t_end))
     return setup
@@ -201,7 +204,7 @@ def worker_paper_k4(args: dict[str, Any]) -> dict[str, Any]:
     cache = str(_jax.enable_compilation_cache())
     events = _CompileEvents()
     t_import = time.time()
-    setup = _setup(args.get("t_end"))
+    setup = _setup(args.get("t_end"), args.get("scenario", "paper-k4"))
     t_prepare = time.time()
     prepare_events = events.snapshot()
     events.reset()
@@ -253,13 +256,14 @@ def worker_step_api(args: dict[str, Any]) -> dict[str, Any]:
     """Per-call latency of ``RealTimeController.step`` and where it goes."""
     import jax
 
-    from pathfollow import _jax  # switches to synchronous dispatch at import
+    import pathfollow
+    from pathfollow import _jax
     from pathfollow.control import realtime
 
     sync = bool(args.get("sync", True))
     # JAX reads the flag once, when the CPU client starts (at the first computation
-    # below), so flipping it back here measures JAX's default asynchronous dispatch.
-    jax.config.update("jax_cpu_enable_async_dispatch", not sync)
+    # below), so asking again for asynchronous dispatch here measures JAX's default.
+    pathfollow.configure(async_dispatch=not sync)
     import equinox as eqx
     import jax.numpy as jnp
     import numpy as np
@@ -316,10 +320,21 @@ def worker_step_api(args: dict[str, Any]) -> dict[str, Any]:
         a = time.perf_counter()
         np.asarray(loop(x0))
         compute.append((time.perf_counter() - a) / reps * 1e6)
+
     # Same torques as the simulation's controller (lean law) and the full law (eq. 27).
+    def full_law(c, q, z, u, t):
+        # Eq. 27 with every matrix formed (C* and C_K* included), as the tests' oracle.
+        from pathfollow.robot import reduced_dynamics
+
+        zr, zrd, _ = c.zdot_ref_exact(q, z, u, t)
+        dyn = reduced_dynamics(c.model, q, z)
+        e = z - zr
+        rhs = dyn.Q @ zrd + dyn.C @ zr + dyn.D - c.gains.Kd * e - dyn.CK @ e
+        return jnp.linalg.solve(dyn.B, rhs)
+
     ref = eqx.filter_jit(
         lambda c, q, z, u, t: jax.vmap(
-            lambda q, z, u, t: (c.torques(t, q, z, u)[0], c.control(t, q, z, u).u)
+            lambda q, z, u, t: (c.torques(t, q, z, u)[0], full_law(c, q, z, u, t))
         )(q, z, u, t)
     )
     tq = 0.1 * np.arange(k)
@@ -420,7 +435,7 @@ def worker_batch(args: dict[str, Any]) -> dict[str, Any]:
 
     from pathfollow import _jax
     from pathfollow.batch import simulate_batch
-    from pathfollow.sim.closed_loop import simulate_continuous
+    from pathfollow.sim.continuous import simulate_continuous
 
     _jax.enable_compilation_cache()
     size = int(args["size"])
@@ -442,7 +457,7 @@ def worker_batch(args: dict[str, Any]) -> dict[str, Any]:
 
     def single() -> float:
         t0 = time.perf_counter()
-        raw = simulate_continuous(setup.controller, setup.q0, setup.z0, setup.u0, opts)
+        raw = simulate_continuous(setup.plant, setup.controller, setup.q0, setup.z0, setup.u0, opts)
         out["single_steps"] = int(raw.stats.get("num_steps", 0))
         return time.perf_counter() - t0
 
@@ -765,6 +780,35 @@ def bench_paper(
     return _paper_entries(cold, cached, why_cold, why_cached, wanted, quick), cold
 
 
+def bench_mismatch(
+    budget: Budget, quick: bool, matched: dict[str, Any] | None
+) -> dict[str, dict[str, Any]]:
+    """paper-k4-mismatch (plant heavier than the model) warm, against the matched run."""
+    args = {"t_end": QUICK_T_END if quick else None, "warm_repeats": 1 if quick else 3,
+            "scenario": "paper-k4-mismatch"}  # fmt: skip
+    run, why = run_worker("paper-k4", args, budget.slice(0.5, 60))
+    if run is None or not run["warm_s"]:
+        why = why or "no warm repeat fitted in the budget"
+        return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", [], why, {}, why)}
+    ref = matched["warm_s"] if matched else []
+    if not ref:
+        why = "no matched paper-k4 warm run to compare with"
+        details = {"mismatch_warm_s": run["warm_s"]}
+        return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", [], why, details, why)}
+    base = _stats(ref)["median"]
+    ratios = [x / base for x in run["warm_s"]]
+    solver = run["solver"]
+    notes = (
+        f"paper-k4-mismatch (link 3 +50 %, platform +20 %, controller nominal), "
+        f"t_end={run['t_end']} s: runner.simulate median {_stats(run['warm_s'])['median']:.2f} s "
+        f"against paper-k4's {base:.2f} s in the same bench run; {solver.get('num_steps')} steps "
+        f"({solver.get('num_rejected_steps')} rejected); max|d-d_d| after approach "
+        f"{run['max_path_error_after_approach']:.1e} m (a steady error: no integral action)"
+    )
+    details = {"mismatch_warm_s": run["warm_s"], "matched_warm_s": ref, "solver": solver}
+    return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", ratios, notes, details)}
+
+
 def bench_batch(
     budget: Budget, quick: bool, full: dict[str, Any] | None
 ) -> dict[str, dict[str, Any]]:
@@ -1002,10 +1046,10 @@ def main(argv: list[str] | None = None) -> int:
     ns = parser.parse_args(argv)
 
     if ns.worker:
-        # As the console command does: one core, before JAX starts (pathfollow._jax).
-        from pathfollow import _jax
+        # As the console command does: float64 on the CPU and one core, before JAX starts.
+        import pathfollow
 
-        _jax.use_one_core()
+        pathfollow.configure(one_core=True)
         _emit(WORKERS[ns.worker](json.loads(ns.args)))
         return 0
     if ns.write_readme_table:
@@ -1032,6 +1076,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if job == "paper":
                 got, paper = bench_paper(budget, ns.quick, set(wanted))
+            elif job == "mismatch":
+                got = bench_mismatch(budget, ns.quick, paper)
             elif job == "batch_256":
                 got = bench_batch(
                     budget, ns.quick, None if ns.quick else _full_run(paper, previous)
@@ -1082,6 +1128,8 @@ def _plan(wanted: list[str]) -> list[str]:
     plan = [n for n in ("step_api", "geometry_1e6") if n in wanted]
     if {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm"} & set(wanted):
         plan.append("paper")
+    if "paper_k4_mismatch_warm" in wanted:
+        plan.append("mismatch")
     if "batch_256" in wanted:
         plan.append("batch_256")
     return plan

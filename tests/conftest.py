@@ -1,17 +1,18 @@
-"""Test-session set-up: float64 JAX and the persistent compilation cache."""
+"""Test-session set-up: pathfollow's JAX configuration and the persistent compilation cache."""
 
 from __future__ import annotations
 
 import os
 
-from pathfollow import _jax
+import pathfollow
 
-# As the console command does: one core, so XLA:CPU's pool has one worker (see use_one_core).
-# pytest-xdist workers (gw0, gw1, ...) take one core each.
+# As the console command does: float64 on the CPU, and one core so XLA:CPU's pool has one
+# worker (see pathfollow._jax.use_one_core); pytest-xdist workers (gw0, gw1, ...) take one
+# core each. Compiled closed loops are reused across test modules and test sessions.
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
-_jax.use_one_core(int(_worker[2:]) if _worker.startswith("gw") else None)
-# Compiled closed loops are reused across test modules and across test sessions.
-_jax.enable_compilation_cache()
+pathfollow.configure(
+    one_core=int(_worker[2:]) if _worker.startswith("gw") else True, compilation_cache=True
+)
 
 
 def pytest_collection_modifyitems(config, items):

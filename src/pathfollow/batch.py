@@ -3,7 +3,7 @@
 A variant changes arrays only (gains, the desired offset, the initial state), so every
 variant shares the base set-up's structure (path, frame, robot model, solver settings)
 and the whole batch is one :func:`jax.vmap` of the continuous closed loop
-(:func:`pathfollow.sim.closed_loop.simulate_continuous_batch`). Each member keeps its own
+(:func:`pathfollow.sim.continuous.simulate_continuous_batch`). Each member keeps its own
 adaptive step size; the batch runs until its slowest member finishes.
 """
 
@@ -21,14 +21,12 @@ import numpy as np
 
 from pathfollow.errors import InputError
 from pathfollow.runner import Setup, failure_message, start_state
-from pathfollow.sim.closed_loop import (
-    RawSolution,
-    SimulationOptions,
-    simulate_continuous_batch,
-    simulate_digital,
-)
+from pathfollow.sim.closed_loop import simulate
+from pathfollow.sim.continuous import make_loop, simulate_continuous_batch
 from pathfollow.sim.metrics import run_metrics
+from pathfollow.sim.options import DigitalOptions, SimulationOptions
 from pathfollow.sim.outputs import evaluate_outputs
+from pathfollow.sim.solution import RawSolution
 
 #: What a variant may set; everything else comes from the base set-up.
 VARIANT_KEYS: tuple[str, ...] = ("name", "Kk", "Kd", "offset", "q0", "z0")
@@ -170,7 +168,8 @@ def variant_setup(setup: Setup, variant: Mapping[str, Any], index: int = 0) -> S
 
 
 def _summary(setup: Setup, raw: RawSolution, name: str) -> dict[str, Any]:
-    full = evaluate_outputs(setup.controller, raw)
+    forces = setup.disturbances.forces
+    full = evaluate_outputs(make_loop(setup.plant, setup.controller, setup.q0, forces), raw, forces)
     metrics = run_metrics(full, setup.knot_times, setup.controller.reference.approach_time())
     summary: dict[str, Any] = {
         "name": name,
@@ -232,15 +231,17 @@ def simulate_batch(
         for i, v in enumerate(variants)
     ]
     names = [str(v.get("name", f"variant-{i}")) for i, v in enumerate(variants)]
-    if opts.sample_time > 0:
-        raws = [simulate_digital(s.controller, s.q0, s.z0, s.u0, opts) for s in setups]
+    if isinstance(opts, DigitalOptions):
+        raws = [simulate(s.plant, s.controller, s.start, opts, s.disturbances) for s in setups]
     else:
         raws = simulate_continuous_batch(
+            [s.plant for s in setups],
             [s.controller for s in setups],
             np.stack([s.q0 for s in setups]),
             np.stack([s.z0 for s in setups]),
             setup.u0,
             opts,
+            [s.disturbances.forces for s in setups],
         )
     results = []
     for i, (s, raw) in enumerate(zip(setups, raws, strict=True)):

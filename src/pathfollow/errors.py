@@ -33,6 +33,36 @@ class GeometryError(InputError):
     """A path whose geometry the chosen frame cannot handle (e.g. zero curvature under Frenet)."""
 
 
+class Interrupted(BaseException):
+    """A run stopped by SIGINT or SIGTERM (raised by the CLI's signal handlers).
+
+    Not a :class:`KeyboardInterrupt`: typer turns that into a silent ``Exit(130)``, and
+    libraries that catch it would hide the interruption. Being a ``BaseException``, it
+    still unwinds every ``finally`` (temporary files are removed on the way out).
+
+    Attributes
+    ----------
+    signum : int
+        The signal.
+    partial : object or None
+        What the simulation had computed (a :class:`pathfollow.sim.solution.RawSolution`
+        with status ``"interrupted"``), attached by the loop it interrupted.
+    t : float or None
+        Simulated time reached.
+    saved : str or None
+        Where the partial trajectory was written.
+    """
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        self.signum = signum
+        self.partial = None
+        self.t: float | None = None
+        self.saved: str | None = None
+        super().__init__(signal.Signals(signum).name)
+
+
 class NumericalError(PathfollowError, RuntimeError):
     """Numerical trouble during a run, located in time ``t`` and path parameter ``u``."""
 

@@ -1,15 +1,19 @@
 """``pathfollow paper``: the paper's whole study, its figures, and report.md.
 
 Runs ``paper-k3`` (C2 path) and ``paper-k4`` (C3 path), plus the offset scenarios that
-show where the knot spikes really come from when they are shipped, writes Fig. 3 and every
-run figure, and tables the headline numbers beside the paper's claims.
+show where the knot spikes really come from when they are shipped, and the robustness
+study (paper-k4 under payloads, mass errors, noise and delay), writes Fig. 3 and every run
+figure, and tables the headline numbers beside the paper's claims.
 """
 
 from __future__ import annotations
 
+import re
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+from urllib.parse import urlsplit
 
 import numpy as np
 from rich.console import Console
@@ -17,7 +21,16 @@ from rich.console import Console
 from pathfollow import __version__
 from pathfollow.sim.io import write_text_atomic
 
+if TYPE_CHECKING:
+    from pathfollow.runner import StageHook
+
 PAPER_CASES: tuple[str, ...] = ("paper-k3", "paper-k4")
+#: Fig. 3, beside report.md.
+ORDERS_FIGURE = "fig3-bspline-orders.png"
+#: The knot-spike study's folder, beside report.md.
+STUDY_FOLDER = "knot-spikes"
+#: The robustness study's folder, beside report.md.
+ROBUSTNESS_FOLDER = "robustness"
 
 
 def _g(x: Any, fmt: str = ".3g") -> str:
@@ -76,36 +89,72 @@ def _case_rows(summaries: dict[str, dict[str, Any]]) -> list[str]:
 
 
 def write_paper_report(
-    out: Path, animation: bool = True, console: Console | None = None
+    out: Path,
+    animation: bool = True,
+    *,
+    log: Callable[[str], None] | None = None,
+    stage: StageHook | None = None,
+    console: Console | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Run the paper's cases into ``out/<case>/``, write Fig. 3 and ``out/report.md``.
+
+    Prints nothing itself; the CLI passes the three reporting hooks.
+
+    Parameters
+    ----------
+    out
+        The report's folder.
+    animation
+        Also write each case's ``animation.gif``.
+    log
+        Receives one line per step (``"1/2: paper-k3"``, ``"knot-spike study"``,
+        ``"robustness study"``).
+    stage
+        Progress of each case's run, see :data:`pathfollow.runner.StageHook`.
+    console
+        Where the knot-spike and robustness studies show their progress; default: nowhere.
 
     Returns
     -------
     dict
         Case name -> its ``summary.json`` content.
+
+    Raises
+    ------
+    PathfollowError
+        JAX's float64 is off (call :func:`pathfollow.configure` first).
+    NumericalError
+        A case failed (its partial results are written).
     """
-    from pathfollow.cli.run_cmd import run_one
+    from pathfollow._jax import require_x64
+    from pathfollow.runner import run_scenario
     from pathfollow.scenario import builtin_names
     from pathfollow.viz.path_figures import orders_figure
 
-    console = console or Console(stderr=True)
+    require_x64()
+    say = log or (lambda line: None)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    orders_figure(out / "fig3-bspline-orders.png")
+    orders_figure(out / ORDERS_FIGURE)
     summaries: dict[str, dict[str, Any]] = {}
     cases = list(PAPER_CASES)
     for i, name in enumerate(cases, 1):
-        console.print(f"[bold]paper[/] {i}/{len(cases)}: {name}")
-        result = run_one(name, out / name, figures=True, animation=animation)
-        summaries[name] = result.summary
+        say(f"{i}/{len(cases)}: {name}")
+        run = run_scenario(name, out / name, figures=True, animation=animation, stage=stage)
+        summaries[name] = run.result.summary
     study = None
     if "paper-k3-offset" in builtin_names():
         from pathfollow.study import knot_spike_study
 
-        console.print("[bold]paper[/]: knot-spike study")
-        study = knot_spike_study(out / "knot-spikes", console=console)
-    render_paper_report(out, summaries, study, animation, time.perf_counter() - t0)
+        say("knot-spike study")
+        study = knot_spike_study(out / STUDY_FOLDER, console=console or Console(quiet=True))
+    from pathfollow.robustness import robustness_study
+
+    say("robustness study")
+    robust = robustness_study(out / ROBUSTNESS_FOLDER, console=console or Console(quiet=True))
+    render_paper_report(
+        out, summaries, study, animation, time.perf_counter() - t0, robustness=robust
+    )
     return summaries
 
 
@@ -115,8 +164,32 @@ def render_paper_report(
     study: dict[str, Any] | None,
     animation: bool,
     wall_time: float,
+    robustness: dict[str, Any] | None = None,
 ) -> Path:
-    """Write ``out/report.md`` from the cases' summaries and the study's result."""
+    """Write ``out/report.md`` from the cases' summaries and the study's result.
+
+    Parameters
+    ----------
+    out
+        The report's folder; the cases' results are in ``out/<case>/``, the study's in
+        ``out/`` :data:`STUDY_FOLDER`.
+    summaries
+        Case name -> its ``summary.json`` content.
+    study
+        What :func:`pathfollow.study.knot_spike_study` returned, or None.
+    animation
+        Whether the cases have an ``animation.gif`` to link to.
+    wall_time
+        Seconds the whole report took (shown in its header).
+    robustness
+        What :func:`pathfollow.robustness.robustness_study` returned (its results in
+        ``out/`` :data:`ROBUSTNESS_FOLDER`), or None.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out/report.md``.
+    """
     lines = [
         "# Dyba & Frego 2024 reproduced with pathfollow",
         "",
@@ -124,7 +197,7 @@ def render_paper_report(
         f"total wall time {wall_time:.0f} s.",
         "",
         "Path: the paper's eight control points on u ∈ [0, 20], clamped uniform knots; "
-        "robot: unicycle + RPR arm (reference-robot.md); gains K_k = 50, K_d = 500; "
+        "robot: unicycle + RPR arm (docs/robots.md); gains K_k = 50, K_d = 500; "
         "u̇ = 0.5, approach over 5 s (quintic); continuous controller with the exact ż_ref.",
         "",
         "## Headline numbers beside the paper's claims",
@@ -138,7 +211,7 @@ def render_paper_report(
         "## Figures",
         "",
         "- Fig. 3 (B-splines of degree 2–5 on one polygon and their curvature): "
-        "![](fig3-bspline-orders.png)",
+        f"![]({ORDERS_FIGURE})",
     ]
     fig_map = [
         ("path-3d.png", "Fig. 5a/10a: desired vs performed path"),
@@ -157,8 +230,52 @@ def render_paper_report(
             + (f", [animation]({name}/animation.gif)" if animation else "")
         )
     if study is not None:
-        lines += ["", "## Where the knot spikes come from", "", study["markdown"]]
+        # The study's markdown links relative to its own folder (knot-spikes.md is there).
+        study_md = _rebase_links(study["markdown"], STUDY_FOLDER)
+        lines += ["", "## Where the knot spikes come from", "", study_md]
+    if robustness is not None:
+        robust_md = _rebase_links(robustness["markdown"], ROBUSTNESS_FOLDER)
+        lines += [
+            "",
+            "## Robustness: payload, mass errors, noise and delay",
+            "",
+            f"`pathfollow study robustness --t-end {robustness['t_end']:g}`; the table is "
+            f"also in [robustness.md]({ROBUSTNESS_FOLDER}/robustness.md), one row per run "
+            f"in [robustness.json]({ROBUSTNESS_FOLDER}/robustness.json).",
+            "",
+            robust_md,
+        ]
     return write_text_atomic(out / "report.md", "\n".join(lines) + "\n")
+
+
+_LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)(\))")
+
+
+def _rebase_links(markdown: str, folder: str) -> str:
+    """Re-target the relative links of ``markdown`` written for ``folder`` to its parent.
+
+    Parameters
+    ----------
+    markdown
+        Text whose inline links and images (``[text](target)``, ``![alt](target)``) are
+        relative to ``folder``.
+    folder
+        A relative folder, e.g. ``"knot-spikes"``.
+
+    Returns
+    -------
+    str
+        The same text with every relative target prefixed by ``folder/``; URLs, anchors
+        and absolute paths are left as they are.
+    """
+
+    def fix(m: re.Match[str]) -> str:
+        target = m.group(2)
+        if urlsplit(target).scheme or target.startswith(("#", "/")):
+            return m.group(0)
+        return f"{m.group(1)}{folder}/{target}{m.group(3)}"
+
+    return _LINK.sub(fix, markdown)
 
 
 def _findings(summaries: dict[str, dict[str, Any]]) -> str:

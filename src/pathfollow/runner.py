@@ -2,16 +2,18 @@
 
 ``prepare`` turns a validated :class:`~pathfollow.scenario.Scenario` into immutable
 objects (path, frame, robot, controller, options); ``simulate`` runs the compiled loop and
-evaluates every output; ``write_results`` writes design.md's result folder atomically,
+evaluates every output; ``write_results`` writes the result folder (docs/results.md) atomically,
 ``summary.json`` last.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,21 +26,29 @@ import numpy as np
 from pathfollow import __version__
 from pathfollow.control.controller import Gains, PathFollowingController
 from pathfollow.control.references import Reference
-from pathfollow.errors import InputError, NumericalError, PathfollowError
+from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
 from pathfollow.robot import end_effector, make_robot
+from pathfollow.robot.params import traced
+from pathfollow.robot.payload import with_payload
 from pathfollow.robot.reduction import reduced_mass_matrix
-from pathfollow.scenario import Scenario
-from pathfollow.sim.closed_loop import (
-    RawSolution,
-    SimulationOptions,
-    simulate_continuous,
-    simulate_digital,
-)
+from pathfollow.scenario import Scenario, plant_params
+from pathfollow.sim.closed_loop import Start
+from pathfollow.sim.closed_loop import simulate as simulate_loop
+from pathfollow.sim.continuous import make_loop
+from pathfollow.sim.disturbances import Disturbances, ForceSchedule, SensorNoise
 from pathfollow.sim.io import write_json_atomic, write_npz_atomic, write_trajectory_csv
 from pathfollow.sim.metrics import run_metrics
+from pathfollow.sim.options import (
+    ContinuousOptions,
+    DigitalOptions,
+    SimulationOptions,
+    SolverSettings,
+)
 from pathfollow.sim.outputs import evaluate_outputs
+from pathfollow.sim.plants import ModelPlant
+from pathfollow.sim.solution import RawSolution
 
 TRAJECTORY_KEYS = (
     "t", "q", "z", "controls", "z_ref", "zdot_ref", "d", "d_des", "path_param", "p", "r", "S",
@@ -64,13 +74,18 @@ class Setup:
     scenario : Scenario
     path : BSplinePath
     controller : PathFollowingController
+        With its own model of the robot (``[robot]``).
     q0, z0 : numpy.ndarray
     u0 : float
-    options : SimulationOptions
+    options : ContinuousOptions or DigitalOptions
     knot_params, knot_times : numpy.ndarray
         Distinct interior knots and the times the frame origin crosses them.
     ts_bound : float
         ``2 lambda_min(Q*(q0)) / max(K_d)``: a digital controller needs ``Ts`` below it.
+    plant : ModelPlant
+        The simulated robot: the controller's model unless ``[plant]`` says otherwise.
+    disturbances : Disturbances
+        External forces and measurement noise (``[disturbances]``).
     """
 
     scenario: Scenario
@@ -83,6 +98,18 @@ class Setup:
     knot_params: np.ndarray
     knot_times: np.ndarray
     ts_bound: float
+    plant: ModelPlant
+    disturbances: Disturbances
+
+    @property
+    def start(self) -> Start:
+        """``(q0, z0, u0)``."""
+        return Start(self.q0, self.z0, self.u0)
+
+    @property
+    def digital(self) -> bool:
+        """True for the sampled (digital) controller."""
+        return isinstance(self.options, DigitalOptions)
 
 
 #: More output samples than this would not fit in memory (about 50 doubles per sample).
@@ -125,6 +152,15 @@ def _check_timing(scenario: Scenario, t_end: float) -> None:
             "the run",
         )
     if cs.sample_time > 0:
+        n_samples = t_end / cs.sample_time
+        if n_samples > sim.max_samples:
+            raise InputError(
+                "controller.sample_time",
+                f"= {cs.sample_time:g} s over t_end = {t_end:g} s makes {n_samples:.3g} "
+                f"controller samples, more than simulation.max_samples = "
+                f"{sim.max_samples:.3g} (days of work at ~50 us a sample); use a longer "
+                "sample time, a shorter run, or raise simulation.max_samples deliberately",
+            )
         if cs.sample_time > 1.0 / sim.output_rate + 1e-15:
             raise InputError(
                 "controller.sample_time",
@@ -242,20 +278,9 @@ def prepare(scenario: Scenario) -> Setup:
     controller = PathFollowingController(model, framed, reference, gains)
     knot_params, _ = path.interior_knots
     knot_times = (knot_params - a) / rs.udot
-    sim = scenario.simulation
-    options = SimulationOptions(
-        t_end=t_end,
-        output_rate=sim.output_rate,
-        rtol=sim.rtol,
-        atol=sim.atol,
-        solver=sim.solver,
-        max_steps=sim.max_steps,
-        sample_time=cs.sample_time,
-        zdot_ref=cs.zdot_ref,
-        plant_step=sim.plant_step,
-        max_path_error=sim.max_path_error,
-        knot_times=tuple(sorted({*(float(t) for t in knot_times), *_approach_jumps(rs)})),
-    )
+    plant = _plant(scenario, model)
+    disturbances = _disturbances(scenario, model, t_end)
+    options = _options(scenario, t_end, knot_times, disturbances)
     if not lam > 0:
         # A singular reduced inertia (e.g. zero masses and inertias together) makes the
         # dynamic law divide by zero; say so now rather than diverge at t = 0.
@@ -265,7 +290,110 @@ def prepare(scenario: Scenario) -> Setup:
             f"eigenvalue {lam:.3g}); check the masses and inertias",
         )
     ts_bound = 2.0 * lam / float(np.max(np.asarray(gains.Kd)))
-    return Setup(scenario, path, controller, q0, z0, u0, options, knot_params, knot_times, ts_bound)
+    return Setup(
+        scenario,
+        path,
+        controller,
+        q0,
+        z0,
+        u0,
+        options,
+        knot_params,
+        knot_times,
+        ts_bound,
+        plant,
+        disturbances,
+    )
+
+
+def _plant(scenario: Scenario, model) -> ModelPlant:
+    """The simulated robot: ``[plant]``, or the controller's own model."""
+    spec = scenario.plant
+    if spec is None:
+        return ModelPlant(model)
+    name, params = plant_params(scenario.robot, spec)
+    true_model = make_robot(name, params.to_dict())
+    if true_model.n_q != model.n_q or true_model.n_z != model.n_z:
+        raise InputError(
+            "plant.model",
+            f"{name!r} has {true_model.n_q} coordinates and {true_model.n_z} velocities, the "
+            f"controller's model {scenario.robot.model!r} {model.n_q} and {model.n_z}",
+        )
+    if spec.payload is not None:
+        true_model = with_payload(true_model, spec.payload.mass)
+    # Plants that differ only in their values (a robustness study's) share one program.
+    return ModelPlant(traced(true_model))
+
+
+def _disturbances(scenario: Scenario, model, t_end: float) -> Disturbances:
+    ds, digital = scenario.disturbances, scenario.controller.sample_time > 0
+    forces = []
+    for i, f in enumerate(ds.force):
+        where = f"disturbances.force[{i}]"
+        if len(f.value) != model.n_q:
+            raise InputError(
+                f"{where}.value",
+                f"needs {model.n_q} values (a generalized force per coordinate of q: N for "
+                f"x, y and prismatic joints, N m for angles), got {len(f.value)}",
+            )
+        stop = t_end if f.duration is None else f.start + f.duration
+        forces.append((f.value, f.start, stop))
+    schedule = (
+        ForceSchedule(
+            np.array([v for v, _, _ in forces], dtype=float),
+            np.array([a for _, a, _ in forces], dtype=float),
+            np.array([b for _, _, b in forces], dtype=float),
+        )
+        if forces
+        else ForceSchedule.none(model.n_q)
+    )
+    sigma_q = _vector(ds.noise_q, model.n_q, "disturbances.noise_q")
+    sigma_z = _vector(ds.noise_z, model.n_z, "disturbances.noise_z")
+    noisy = bool(np.any(sigma_q > 0) or np.any(sigma_z > 0))
+    if noisy and not digital:
+        field = "disturbances.noise_q" if np.any(sigma_q > 0) else "disturbances.noise_z"
+        raise InputError(
+            field,
+            "measurement noise is drawn per controller sample: it needs a digital controller "
+            "(controller.sample_time > 0)",
+        )
+    if ds.delay_samples and not digital:
+        raise InputError(
+            "disturbances.delay_samples",
+            "a computation delay counts controller samples: it needs a digital controller "
+            "(controller.sample_time > 0)",
+        )
+    noise = SensorNoise.make(sigma_q, sigma_z, ds.seed) if noisy else None
+    return Disturbances(schedule, noise)
+
+
+def _options(
+    scenario: Scenario, t_end: float, knot_times: np.ndarray, disturbances: Disturbances
+) -> SimulationOptions:
+    sim, cs, rs = scenario.simulation, scenario.controller, scenario.reference
+    if cs.sample_time > 0:
+        return DigitalOptions(
+            t_end=t_end,
+            sample_time=cs.sample_time,
+            output_rate=sim.output_rate,
+            zdot_ref=cs.zdot_ref,
+            plant_step=sim.plant_step,
+            delay_samples=scenario.disturbances.delay_samples,
+            max_path_error=sim.max_path_error,
+        )
+    breaks = {*(float(t) for t in knot_times), *_approach_jumps(rs)}
+    return ContinuousOptions(
+        t_end=t_end,
+        output_rate=sim.output_rate,
+        knot_times=tuple(sorted(breaks)),
+        solver=SolverSettings(
+            rtol=sim.rtol,
+            atol=sim.atol,
+            solver=sim.solver,
+            max_steps=sim.max_steps,
+            max_path_error=sim.max_path_error,
+        ),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -276,9 +404,9 @@ class RunResult:
     ----------
     setup : Setup
     trajectory : dict of numpy.ndarray
-        design.md's ``trajectory.npz`` arrays (the finite part of the run).
+        the ``trajectory.npz`` arrays of docs/results.md (the finite part of the run).
     summary : dict
-        design.md's ``summary.json``.
+        ``summary.json`` (docs/results.md).
     raw : RawSolution
     """
 
@@ -301,10 +429,10 @@ def simulate(setup: Setup) -> RunResult:
     """
     opts = setup.options
     t0 = time.perf_counter()
-    run = simulate_digital if opts.sample_time > 0 else simulate_continuous
-    raw = run(setup.controller, setup.q0, setup.z0, setup.u0, opts)
+    raw = simulate_loop(setup.plant, setup.controller, setup.start, opts, setup.disturbances)
     wall = time.perf_counter() - t0
-    full = evaluate_outputs(setup.controller, raw)
+    loop = make_loop(setup.plant, setup.controller, setup.q0, setup.disturbances.forces)
+    full = evaluate_outputs(loop, raw, setup.disturbances.forces)
     metrics = run_metrics(full, setup.knot_times, setup.controller.reference.approach_time())
     traj = {k: full[k] for k in TRAJECTORY_KEYS}
     sc = setup.scenario
@@ -326,23 +454,74 @@ def simulate(setup: Setup) -> RunResult:
         "controller": {
             "Kk": np.asarray(setup.controller.gains.Kk).tolist(),
             "Kd": np.asarray(setup.controller.gains.Kd).tolist(),
-            "zdot_ref": opts.zdot_ref if opts.sample_time > 0 else "exact",
-            "sample_time": opts.sample_time,
+            "zdot_ref": opts.zdot_ref if setup.digital else "exact",
+            "sample_time": opts.sample_time if setup.digital else 0.0,
             "sample_time_bound": setup.ts_bound,
             "damping": float(setup.controller.gains.damping),
         },
+        "plant": plant_summary(setup),
         **metrics,
         "wall_time_s": wall,
-        "solver": {
-            "name": opts.solver if opts.sample_time == 0 else "digital-zoh-rk4",
-            "rtol": opts.rtol,
-            "atol": opts.atol,
-            **raw.stats,
-        },
+        "solver": solver_summary(opts, raw),
     }
     if raw.status != "completed":
         summary["failure"] = failure_message(setup, raw, traj)
+    summary["warnings"] = implausible(traj)
     return RunResult(setup, traj, summary, raw)
+
+
+#: Controls (N m or N) and velocities (rad/s or m/s) beyond anything a robot of this
+#: kind can produce or reach: a run past them completed, but says so.
+IMPLAUSIBLE_CONTROL = 1e6
+IMPLAUSIBLE_VELOCITY = 1e4
+
+
+def implausible(traj: dict[str, np.ndarray]) -> list[str]:
+    """One-line warnings for a run whose torques or velocities are far beyond physical."""
+    out = []
+    for key, bound, what, unit in (
+        ("controls", IMPLAUSIBLE_CONTROL, "a control", "N m or N"),
+        ("z", IMPLAUSIBLE_VELOCITY, "a velocity in z", "rad/s or m/s"),
+    ):
+        values = traj.get(key)
+        if values is None or not len(values):
+            continue
+        peak = np.abs(values)
+        if np.nanmax(peak) > bound:
+            i, j = np.unravel_index(int(np.nanargmax(peak)), peak.shape)
+            out.append(
+                f"implausible result: {what} reaches {values[i, j]:.3g} {unit} "
+                f"({key}[{j}] at t = {traj['t'][i]:.6g} s), beyond {bound:.0e}; check the "
+                "gains and the robot's parameters"
+            )
+    return out
+
+
+def solver_summary(options: SimulationOptions, raw: RawSolution) -> dict[str, Any]:
+    """``summary.json``'s ``solver``: the method, its tolerances and its statistics."""
+    if isinstance(options, DigitalOptions):
+        return {"name": "digital-zoh-rk4", **raw.stats}
+    st = options.solver
+    return {"name": st.solver, "rtol": st.rtol, "atol": st.atol, **raw.stats}
+
+
+def plant_summary(setup: Setup) -> dict[str, Any]:
+    """``summary.json``'s ``plant``: what was simulated, against the controller's model."""
+    sc = setup.scenario
+    spec = sc.plant
+    ds = sc.disturbances
+    out: dict[str, Any] = {"matches_model": spec is None}
+    if spec is not None:
+        out["model"] = spec.model or sc.robot.model
+        out["params"] = dict(spec.params)
+        out["payload_kg"] = spec.payload.mass if spec.payload is not None else 0.0
+    if ds.force:
+        out["forces"] = [f.model_dump() for f in ds.force]
+    if setup.disturbances.noise is not None:
+        out["noise"] = {"seed": ds.seed, "sigma_q": ds.noise_q, "sigma_z": ds.noise_z}
+    if ds.delay_samples:
+        out["delay_samples"] = ds.delay_samples
+    return out
 
 
 def failure_message(setup: Setup, raw: RawSolution, traj: dict[str, np.ndarray]) -> str:
@@ -350,7 +529,7 @@ def failure_message(setup: Setup, raw: RawSolution, traj: dict[str, np.ndarray])
     t_fail = raw.t_fail if raw.t_fail is not None else float(traj["t"][-1])
     u_fail = float(traj["path_param"][-1]) if len(traj["path_param"]) else setup.u0
     opts = setup.options
-    if opts.sample_time > 0:
+    if isinstance(opts, DigitalOptions):
         hint = (
             f"the digital controller needs Ts below about 2 lambda_min(Q*)/k_d = "
             f"{setup.ts_bound * 1e3:.3g} ms here (Ts = {opts.sample_time * 1e3:.3g} ms): "
@@ -383,7 +562,7 @@ def write_results(
     figures: bool = True,
     animation: bool = True,
 ) -> list[Path]:
-    """Write design.md's result folder; ``summary.json`` last, every file atomically.
+    """Write the result folder (docs/results.md); ``summary.json`` last, every file atomically.
 
     Each file is written to a temporary name beside it and renamed into place, so an
     interrupted run (exception, Ctrl-C, SIGKILL) leaves every file either as it was or
@@ -470,3 +649,124 @@ def _animation(result: RunResult, target: Path) -> list[Path]:
 def device_info() -> str:
     """A short description of the JAX backend (for summaries and benchmarks)."""
     return f"jax {jax.__version__} on {jax.default_backend()}"
+
+
+#: Receives the progress of a compiled run, a fraction in [0, 1].
+ProgressSink = Callable[[float], None]
+#: ``stage(name, setup, out)``: a context manager around each stage of
+#: :func:`run_scenario`, ``"simulate"`` then ``"write"``. What it yields for
+#: ``"simulate"`` (a :data:`ProgressSink` or None) receives the run's progress.
+StageHook = Callable[[str, Setup, Path], contextlib.AbstractContextManager[ProgressSink | None]]
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioRun:
+    """What :func:`run_scenario` did.
+
+    Attributes
+    ----------
+    result : RunResult
+    out : pathlib.Path
+        The result folder.
+    files : list of pathlib.Path
+        Every file written, ``summary.json`` last.
+    """
+
+    result: RunResult
+    out: Path
+    files: list[Path]
+
+
+def _no_stage(name: str, setup: Setup, out: Path) -> contextlib.AbstractContextManager[None]:
+    return contextlib.nullcontext()
+
+
+def write_partial(raw: RawSolution, setup: Setup, folder: Path) -> Path:
+    """Save the states an interrupted run reached as ``trajectory.partial.npz``.
+
+    Only what the loop itself computed: ``t``, ``q``, ``z``, ``path_param`` (and for the
+    digital controller ``controls``, ``zdot_ref``) up to the last finite sample; the
+    derived outputs would need another compiled evaluation, which an interrupted process
+    should not start.
+    """
+    finite = np.all(np.isfinite(raw.ys), axis=1)
+    n = int(np.argmin(finite)) if not finite.all() else finite.size
+    n_q, n_z = setup.controller.model.n_q, setup.controller.model.n_z
+    arrays = {
+        "t": raw.ts[:n],
+        "q": raw.ys[:n, :n_q],
+        "z": raw.ys[:n, n_q : n_q + n_z],
+        "path_param": raw.ys[:n, n_q + n_z],
+    }
+    if raw.controls is not None:
+        arrays["controls"] = raw.controls[:n]
+        arrays["zdot_ref"] = raw.zdot_ref[:n]
+    folder.mkdir(parents=True, exist_ok=True)
+    return write_npz_atomic(folder / "trajectory.partial.npz", arrays)
+
+
+def run_scenario(
+    scenario: str | os.PathLike[str] | Scenario,
+    out: str | os.PathLike[str] | None = None,
+    *,
+    figures: bool = True,
+    animation: bool = True,
+    check: bool = True,
+    stage: StageHook | None = None,
+) -> ScenarioRun:
+    """Load, prepare, simulate and write one scenario: the whole of ``pathfollow run``.
+
+    Prints nothing; a caller that wants to show progress passes ``stage``.
+
+    Parameters
+    ----------
+    scenario
+        A built-in scenario name, a TOML file, or a loaded :class:`Scenario`.
+    out
+        Result folder (docs/results.md), default ``results/<scenario name>``. It is
+        created only when the results are written, after the run; check it beforehand
+        if a late failure would be costly (the CLI does).
+    figures, animation
+        Also write the PNG figures and ``animation.gif``.
+    check
+        Raise :class:`NumericalError` when the run failed (after writing its partial
+        trajectory and summary); with False the failed result is returned.
+    stage
+        See :data:`StageHook`; default: no output.
+
+    Returns
+    -------
+    ScenarioRun
+
+    Raises
+    ------
+    PathfollowError
+        JAX's float64 is off (call :func:`pathfollow.configure` first), or the folder
+        cannot be written.
+    InputError
+        Invalid scenario (nothing is written).
+    NumericalError
+        With ``check``: the run failed.
+    """
+    from pathfollow._jax import require_x64
+    from pathfollow.scenario import load_scenario
+    from pathfollow.sim.progress import progress_sink
+
+    require_x64()
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    folder = Path(out) if out is not None else Path("results") / sc.name
+    setup = prepare(sc)
+    hook = stage or _no_stage
+    try:
+        with hook("simulate", setup, folder) as sink, progress_sink(sink):
+            result = simulate(setup)
+    except Interrupted as exc:
+        if exc.partial is not None:
+            exc.saved = str(write_partial(exc.partial, setup, folder))
+        raise
+    with hook("write", setup, folder):
+        files = write_results(result, folder, figures=figures, animation=animation)
+    if check and not result.completed:
+        partial = folder / "trajectory.partial.npz"
+        raise NumericalError(f"{result.summary['failure']}; partial trajectory in {partial}")
+    return ScenarioRun(result, folder, files)

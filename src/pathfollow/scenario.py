@@ -169,6 +169,47 @@ class ControllerSpec(_Strict):
     _kd = field_validator("Kd", mode="before")(_gain(None, "one per velocity in z"))
 
 
+class PayloadSpec(_Strict):
+    """``plant.payload``: a point mass the controller does not know about."""
+
+    mass: NonNegativeFloat
+    at: Literal["end_effector"] = "end_effector"
+
+
+class PlantSpec(_Strict):
+    """``[plant]``: the simulated robot, when it is not the controller's model.
+
+    Absent: the plant is the controller's model (``[robot]``). Present: the plant is
+    ``model`` (default ``robot.model``) with ``[robot.params]`` and then ``params`` applied,
+    plus the payload; the controller keeps ``[robot]``.
+    """
+
+    model: str | None = None
+    params: dict[str, FiniteFloat] = Field(default_factory=dict)
+    payload: PayloadSpec | None = None
+
+
+class ForceSpec(_Strict):
+    """``[[disturbances.force]]``: a generalized force on the plant over a time window."""
+
+    value: list[FiniteFloat]
+    start: NonNegativeFloat = 0.0
+    duration: PositiveFloat | None = None
+
+
+NonNegativeGain = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+
+
+class DisturbancesSpec(_Strict):
+    """``[disturbances]``: measurement noise, computation delay and external forces."""
+
+    seed: StrictInt = Field(0, ge=0)
+    noise_q: NonNegativeGain | list[NonNegativeGain] = 0.0
+    noise_z: NonNegativeGain | list[NonNegativeGain] = 0.0
+    delay_samples: StrictInt = Field(0, ge=0, le=100)
+    force: list[ForceSpec] = Field(default_factory=list)
+
+
 class SimulationSpec(_Strict):
     """``[simulation]``: integration and output settings."""
 
@@ -178,14 +219,16 @@ class SimulationSpec(_Strict):
     solver: Literal[
         "kencarp5", "kencarp4", "kencarp3", "kvaerno5", "kvaerno4", "kvaerno3", "tsit5", "dopri8"
     ] = "kencarp5"
-    max_steps: StrictInt = Field(200_000, gt=0)
+    # ~400 us a step: 10^7 steps per segment is already over an hour.
+    max_steps: StrictInt = Field(200_000, gt=0, le=10_000_000)
+    max_samples: StrictInt = Field(100_000_000, gt=0)
     t_end: PositiveFloat | None = None
     plant_step: PositiveFloat = 1e-4
     max_path_error: PositiveFloat = 10.0
 
 
 class Scenario(_Strict):
-    """A whole scenario file (design.md, "Scenario file")."""
+    """A whole scenario file (docs/scenarios.md)."""
 
     name: str = "scenario"
     description: str = ""
@@ -194,6 +237,8 @@ class Scenario(_Strict):
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
     simulation: SimulationSpec = Field(default_factory=SimulationSpec)
+    plant: PlantSpec | None = None
+    disturbances: DisturbancesSpec = Field(default_factory=DisturbancesSpec)
 
     def run_duration(self) -> float:
         """``t_end``: given, or the time the frame origin needs to cross the domain."""
@@ -368,12 +413,40 @@ def _name_from_stem(stem: str) -> str:
     return cleaned or "scenario"
 
 
-def _check_robot(robot: RobotSpec) -> None:
+def _check_robot(robot: RobotSpec, plant: PlantSpec | None) -> None:
     # Unknown or unphysical [robot.params] are reported at load time, before any model is
     # built (the model's own constructor checks them again for the Python API).
     from pathfollow.robot.registry import robot_entry
 
     robot_entry(robot.model).params_type.from_mapping(robot.params)
+    if plant is not None:
+        plant_params(robot, plant)
+
+
+def plant_params(robot: RobotSpec, plant: PlantSpec) -> tuple[str, Any]:
+    """The plant's model name and validated parameters: ``[robot.params]``, then ``[plant.params]``.
+
+    Raises
+    ------
+    InputError
+        Named ``plant.model`` or ``plant.params.<name>``.
+    """
+    from pathfollow.robot.registry import robot_entry
+
+    name = plant.model if plant.model is not None else robot.model
+    try:
+        entry = robot_entry(name)
+    except InputError as exc:
+        raise InputError("plant.model", exc.message) from None
+    # The robot's own overrides carry over only to the same kind of robot.
+    base = dict(robot.params) if name == robot.model else {}
+    try:
+        return name, entry.params_type.from_mapping(base | dict(plant.params))
+    except InputError as exc:
+        field = exc.field.replace("robot.params", "plant.params", 1)
+        if exc.field.startswith("robot.params.") and exc.field[13:] not in plant.params:
+            field = exc.field
+        raise InputError(field, exc.message) from None
 
 
 def scenario_from_mapping(data: dict[str, Any], source: str = "scenario") -> Scenario:
@@ -392,7 +465,7 @@ def scenario_from_mapping(data: dict[str, Any], source: str = "scenario") -> Sce
         field, message = _describe(exc.errors()[0], data)
         raise InputError(field, message) from None
     _check_name(scenario.name)
-    _check_robot(scenario.robot)
+    _check_robot(scenario.robot, scenario.plant)
     return scenario
 
 

@@ -26,9 +26,11 @@ from rich.console import Console
 
 from pathfollow.runner import Setup, prepare
 from pathfollow.scenario import load_scenario
-from pathfollow.sim.closed_loop import simulate_continuous_batch, simulate_digital
+from pathfollow.sim.continuous import make_loop, simulate_continuous_batch
+from pathfollow.sim.digital import simulate_digital
 from pathfollow.sim.io import write_json_atomic, write_text_atomic
 from pathfollow.sim.metrics import knot_control_jump
+from pathfollow.sim.options import DigitalOptions
 from pathfollow.sim.outputs import evaluate_outputs
 
 CASES: tuple[tuple[str, str], ...] = (
@@ -65,7 +67,12 @@ def _continuous_rows(
         ctrls.append(eqx.tree_at(lambda c: c.gains.Kd, c, c.gains.Kd * kd_scale))
     n = len(ctrls)
     raws = simulate_continuous_batch(
-        ctrls, np.tile(setup.q0, (n, 1)), np.tile(setup.z0, (n, 1)), setup.u0, setup.options
+        [setup.plant] * n,
+        ctrls,
+        np.tile(setup.q0, (n, 1)),
+        np.tile(setup.z0, (n, 1)),
+        setup.u0,
+        setup.options,
     )
     return [
         _continuous_row(label, setup, ctrl, raw, knot_t, offset, kd_scale)
@@ -74,7 +81,7 @@ def _continuous_rows(
 
 
 def _continuous_row(label, setup, ctrl, raw, knot_t, offset, kd_scale) -> dict:
-    tr = evaluate_outputs(ctrl, raw)
+    tr = evaluate_outputs(make_loop(setup.plant, ctrl, setup.q0), raw)
     t = tr["t"]
     err = np.linalg.norm(tr["d"] - tr["d_des"], axis=1)
     after = setup.controller.reference.approach_time() + 1.0
@@ -109,13 +116,14 @@ def _digital_rows(
     ctrl = _with_offset(setup, offset * OFFSET_DIRECTION)
     rows = []
     for ts in sample_times:
-        opts = dataclasses.replace(
-            setup.options,
+        opts = DigitalOptions(
+            t_end=setup.options.t_end,
             sample_time=ts,
             output_rate=1.0 / ts,
             zdot_ref="backward-difference",
+            max_path_error=setup.options.solver.max_path_error,
         )
-        raw = simulate_digital(ctrl, setup.q0, setup.z0, setup.u0, opts)
+        raw = simulate_digital(setup.plant, ctrl, setup.q0, setup.z0, setup.u0, opts)
         n = (
             int(np.argmin(np.all(np.isfinite(raw.ys), axis=1)))
             if not np.all(np.isfinite(raw.ys))

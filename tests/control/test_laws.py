@@ -7,12 +7,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tests.oracles import literal_closed_loop_rhs, literal_law, literal_plant, matched_physical_rhs
 
 import pathfollow  # noqa: F401  (float64)
 from pathfollow.robot import G_f, end_effector
 from pathfollow.runner import prepare
 from pathfollow.scenario import load_scenario
-from pathfollow.sim.closed_loop import closed_loop_rhs, closed_loop_rhs_reference
 
 
 @pytest.fixture(scope="module", params=["paper-k3", "paper-k4"])
@@ -99,9 +99,9 @@ def test_zdot_ref_exact_matches_central_difference(controller):
 
 
 def test_fast_vector_field_equals_literal_one(controller):
-    """closed_loop_rhs (eq. 29 form) equals law (eq. 27) + plant (eq. 14), all matrices formed."""
-    fast_fn = _jit(closed_loop_rhs)
-    ref_fn = _jit(closed_loop_rhs_reference)
+    """Eq. 29 in physical form equals law (eq. 27) + plant (eq. 14), all matrices formed."""
+    fast_fn = _jit(matched_physical_rhs)
+    ref_fn = _jit(lambda c, t, y: literal_closed_loop_rhs(c.model, c, t, y))
     for q, z, u, t in _states(6, seed=3):
         y = jnp.concatenate([q, z, u[None]])
         fast = fast_fn(controller, t, y)
@@ -129,7 +129,7 @@ def test_fast_torques_equal_the_full_law(controller):
 
     @_jit
     def both(ctrl, q, z, u, t):
-        return ctrl.torques(t, q, z, u)[0], ctrl.control(t, q, z, u).u
+        return ctrl.torques(t, q, z, u)[0], literal_law(ctrl, t, q, z, u)[0]
 
     for q, z, u, t in _states(5, seed=5):
         fast, full = both(controller, q, z, u, t)
@@ -138,18 +138,18 @@ def test_fast_torques_equal_the_full_law(controller):
         )
 
 
-def test_plant_equals_forward_dynamics(controller):
-    from pathfollow.robot import forward_dynamics
-    from pathfollow.sim.closed_loop import plant_rhs
+def test_plant_equals_literal_forward_dynamics(controller):
+    """The plant (product form, external force) equals eq. 14 with every matrix formed."""
+    from pathfollow.sim.plants import ModelPlant
 
     @_jit
-    def both(ctrl, q, z, u, t, tau):
-        y = jnp.concatenate([q, z, u[None]])
-        return plant_rhs(ctrl, t, y, tau), forward_dynamics(ctrl.model, q, z, tau)
+    def both(ctrl, q, z, tau, f):
+        return ModelPlant(ctrl.model).rhs(q, z, tau, f), literal_plant(ctrl.model, q, z, tau, f)
 
     rng = np.random.default_rng(6)
-    for q, z, u, t in _states(4, seed=6):
+    for q, z, _, _ in _states(4, seed=6):
         tau = jnp.asarray(rng.normal(scale=5.0, size=5))
-        ydot, (qdot, zdot) = both(controller, q, z, u, t, tau)
-        np.testing.assert_allclose(ydot[:6], qdot, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(ydot[6:11], zdot, rtol=1e-10, atol=1e-10)
+        f = jnp.asarray(rng.normal(scale=3.0, size=6))
+        (qdot, zdot), (qdot_ref, zdot_ref) = both(controller, q, z, tau, f)
+        np.testing.assert_allclose(qdot, qdot_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(zdot, zdot_ref, rtol=1e-10, atol=1e-10)

@@ -6,6 +6,7 @@ import equinox as eqx
 import jax
 import numpy as np
 import pytest
+from tests.oracles import literal_law
 
 import pathfollow  # noqa: F401  (float64)
 from pathfollow.control.realtime import RealTimeController
@@ -45,17 +46,17 @@ def states():
 
 
 # One compilation per reference route: the controller is a traced argument, the states a
-# batch. The routes are the package's own (lean and full law), not re-derived here.
+# batch. The routes are the package's law and the literal eq. 27 of tests/oracles.py.
 @eqx.filter_jit
 def _reference(ctrl, q, z, u, t, zdot_ref):
     def one(q, z, u, t, zrd):
         lean, zr, zrd_used = ctrl.torques(t, q, z, u, zdot_ref=zrd)
-        full = ctrl.control(t, q, z, u, zdot_ref=zrd).u
+        full = literal_law(ctrl, t, q, z, u, zdot_ref=zrd)[0]
         return lean, full, zr, zrd_used
 
     def one_exact(q, z, u, t, _):
         lean, zr, zrd_used = ctrl.torques(t, q, z, u)
-        return lean, ctrl.control(t, q, z, u).u, zr, zrd_used
+        return lean, literal_law(ctrl, t, q, z, u)[0], zr, zrd_used
 
     return jax.vmap(one if zdot_ref is not None else one_exact)(q, z, u, t, zdot_ref)
 

@@ -16,8 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from pathfollow import runner
-from pathfollow.cli import main
+import pathfollow
+
+pathfollow.configure()  # before pathfollow's modules import equinox
+
+from pathfollow import runner  # noqa: E402
+from pathfollow.cli import main  # noqa: E402
 
 
 def replayed_trajectory(source: Path) -> dict[str, np.ndarray]:

@@ -9,11 +9,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import pathfollow
+
 sys.path.insert(0, str(Path(__file__).parent))
+pathfollow.configure()  # before pathfollow's modules import equinox
 
-from _relhelp import loop_version
+from _relhelp import loop_version  # noqa: E402
 
-from pathfollow.runner import write_results
+from pathfollow.runner import write_results  # noqa: E402
 
 
 def main() -> None:

@@ -129,6 +129,8 @@ def test_sigint_in_process_exits_130_with_one_line(
 
 _SIGTERM_SELF = """
 import os, signal, sys, time
+import pathfollow
+pathfollow.configure()
 from pathfollow import runner
 from pathfollow.cli import main
 

@@ -14,22 +14,22 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from tests.oracles import matched_physical_rhs
 from tests.sim.conftest import short_scenario
 
 from pathfollow.robot.reduction import reduced_mass_matrix
 from pathfollow.runner import prepare
 from pathfollow.scenario import load_scenario, scenario_from_mapping
-from pathfollow.sim.closed_loop import (
+from pathfollow.sim.continuous import make_loop, simulate_continuous
+from pathfollow.sim.fields import (
     carry_across,
-    closed_loop_rhs,
     error_coordinates,
-    error_rhs_explicit,
-    error_rhs_implicit,
+    matched_explicit,
+    matched_implicit,
     physical_coordinates,
-    segment_plan,
-    simulate_continuous,
-    split_state,
 )
+from pathfollow.sim.segments import segment_plan
+from pathfollow.sim.solution import split_state
 
 
 @pytest.fixture(scope="module")
@@ -53,16 +53,19 @@ def _states(setup, n: int, seed: int = 0):
 def test_split_field_is_the_physical_field_in_new_coordinates(k3_offset):
     """x' = (q', z' - d/dt z_ref, u'), with d/dt z_ref by jvp along the physical motion."""
     c = k3_offset.controller
+    loop = make_loop(k3_offset.plant, c, k3_offset.q0)
+    assert loop.matched
+    no_force = jnp.zeros(c.model.n_q)
     for t, y in _states(k3_offset, 8):
         t = jnp.asarray(t)
-        ydot = closed_loop_rhs(c, t, y)
+        ydot = matched_physical_rhs(c, t, y)
         x, xdot_chain = jax.jvp(lambda yy, tt: error_coordinates(c, tt, yy), (y, t), (ydot, 1.0))
-        xdot = error_rhs_explicit(c, t, x) + error_rhs_implicit(c, t, x)
+        xdot = matched_explicit(loop, t, x, no_force) + matched_implicit(loop, t, x)
         scale = 1.0 + np.abs(np.asarray(xdot_chain))
         np.testing.assert_array_less(np.abs(np.asarray(xdot - xdot_chain)) / scale, 1e-10)
         # The implicit part is the whole stiff term -Q*^-1 K_d e_z and nothing else.
-        q, e_z, _ = split_state(c, x)
-        imp = np.asarray(error_rhs_implicit(c, t, x))
+        q, e_z, _ = split_state(c.model, x)
+        imp = np.asarray(matched_implicit(loop, t, x))
         stiff = -np.linalg.solve(np.asarray(reduced_mass_matrix(c.model, q)), c.gains.Kd * e_z)
         assert np.all(imp[: c.model.n_q] == 0.0) and imp[-1] == 0.0
         np.testing.assert_allclose(imp[c.model.n_q : -1], stiff, rtol=1e-12, atol=1e-12)
@@ -116,11 +119,14 @@ def test_fast_loop_matches_radau_on_the_physical_form():
     """KenCarp5 in (q, e_z, u) vs scipy Radau in (q, z, u) over the stiff start, 0.25 s."""
     setup = prepare(scenario_from_mapping(short_scenario(t_end=0.25)))
     # Both at tight tolerances: the two formulations must converge to one solution.
-    c, opts = setup.controller, dataclasses.replace(setup.options, rtol=1e-10, atol=1e-12)
-    raw = simulate_continuous(c, setup.q0, setup.z0, setup.u0, opts)
+    c, opts = setup.controller, setup.options
+    opts = dataclasses.replace(
+        opts, solver=dataclasses.replace(opts.solver, rtol=1e-10, atol=1e-12)
+    )
+    raw = simulate_continuous(setup.plant, c, setup.q0, setup.z0, setup.u0, opts)
     assert raw.status == "completed"
-    f = jax.jit(lambda t, y: closed_loop_rhs(c, t, y))
-    jac = jax.jit(jax.jacfwd(lambda t, y: closed_loop_rhs(c, t, y), argnums=1))
+    f = jax.jit(lambda t, y: matched_physical_rhs(c, t, y))
+    jac = jax.jit(jax.jacfwd(lambda t, y: matched_physical_rhs(c, t, y), argnums=1))
     y0 = np.concatenate([setup.q0, setup.z0, [setup.u0]])
     ref = solve_ivp(
         lambda t, y: np.asarray(f(t, jnp.asarray(y))),

@@ -1,14 +1,19 @@
-"""The ``pathfollow`` command line (design.md, "Command line").
+"""The ``pathfollow`` command line (docs/cli.md).
 
 Exit codes: 0 done, 1 the run failed (numerical trouble), 2 invalid input or usage,
 130 interrupted by Ctrl-C (143 by SIGTERM). Errors are one line on stderr; ``--debug``
 (anywhere on the command line) shows the traceback. ``pathfollow`` with no arguments
 prints the help and exits 0.
+
+Importing this module configures JAX for pathfollow (:func:`pathfollow.configure`): the
+console command owns its process, and equinox, which the command modules import, reads
+``EQX_ON_ERROR`` when it is first imported.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -17,11 +22,13 @@ from types import FrameType
 
 import typer
 
-from pathfollow import _jax
+from pathfollow import configure
+
+configure()
 
 # Each command lives in its own module and registers itself on import.
-from pathfollow.cli import _app, path_cmd, robot_cmd, run_cmd  # noqa: F401
-from pathfollow.cli._app import Interrupted, app
+from pathfollow.cli import _app, path_cmd, robot_cmd, run_cmd  # noqa: E402, F401
+from pathfollow.cli._app import Interrupted, app  # noqa: E402
 
 
 def _raise_interrupted(signum: int, frame: FrameType | None) -> None:
@@ -64,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
     """
     if argv is None:
         # A console run owns its process: confine it to one core before JAX starts.
-        _jax.use_one_core()
+        configure(one_core=True)
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     while "--debug" in args:
@@ -75,6 +82,16 @@ def main(argv: list[str] | None = None) -> None:
             rv = app(args=args, prog_name="pathfollow", standalone_mode=False)
     except SystemExit as exc:  # typer/click exit paths
         raise SystemExit(exc.code) from None
+    except Interrupted as exc:
+        code = _app.report(exc, debug)
+        if argv is None:
+            # A compiled call may still be running in its helper thread (XLA cannot be
+            # cancelled): leave now rather than wait for it at interpreter shutdown.
+            # Results were written atomically and synced already.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        raise SystemExit(code) from None
     except BaseException as exc:
         raise SystemExit(_app.report(exc, debug)) from None
     # Without standalone mode typer *returns* the code of an Exit (130 for a

@@ -1,6 +1,6 @@
 """The typer application object and the one place errors become exit codes.
 
-Exit codes (design.md): 0 done, 1 the run failed, 2 invalid input or usage, 128 + signal
+Exit codes (docs/cli.md): 0 done, 1 the run failed, 2 invalid input or usage, 128 + signal
 number when interrupted (130 for Ctrl-C, 143 for SIGTERM). Every error is one line on
 stderr; ``--debug`` adds the traceback.
 """
@@ -14,7 +14,7 @@ from typing import Any
 
 import typer
 
-from pathfollow.errors import InputError, NumericalError, PathfollowError
+from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 
 app = typer.Typer(
     name="pathfollow",
@@ -29,29 +29,20 @@ STATE: dict[str, Any] = {"debug": False}
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 
 
-class Interrupted(BaseException):
-    """Raised by pathfollow's SIGINT/SIGTERM handlers.
-
-    Not a :class:`KeyboardInterrupt`: typer turns that into a silent ``Exit(130)``, and
-    libraries that catch it would hide the interruption. Being a ``BaseException``, it
-    still unwinds every ``finally`` (temporary files are removed on the way out).
-    """
-
-    def __init__(self, signum: int) -> None:
-        self.signum = signum
-        super().__init__(signal.Signals(signum).name)
-
-
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def interrupted_message(signum: int) -> str:
+def interrupted_message(signum: int, exc: Interrupted | None = None) -> str:
     """The one line printed when a run is interrupted by signal ``signum``."""
     name = signal.Signals(signum).name
+    where = ""
+    if exc is not None and exc.t is not None:
+        where = f" at t = {exc.t:.6g} s"
+    kept = f"; partial trajectory in {exc.saved}" if exc is not None and exc.saved else ""
     return (
-        f"pathfollow: interrupted ({name}); no result file was left half-written "
-        "(each is its earlier version or a complete new one)"
+        f"pathfollow: interrupted{where} ({name}){kept}; no result file was left "
+        "half-written (each is its earlier version or a complete new one)"
     )
 
 
@@ -60,7 +51,7 @@ def report(exc: BaseException, debug: bool) -> int:
     if debug:
         traceback.print_exception(exc)
     if isinstance(exc, Interrupted):
-        print(interrupted_message(exc.signum), file=sys.stderr)
+        print(interrupted_message(exc.signum, exc), file=sys.stderr)
         return 128 + exc.signum
     if isinstance(exc, KeyboardInterrupt):
         print(interrupted_message(signal.SIGINT), file=sys.stderr)

@@ -1,4 +1,4 @@
-"""``pathfollow path``: the geometry report of a path alone (design.md, "Command line").
+"""``pathfollow path``: the geometry report of a path alone (docs/cli.md).
 
 Writes ``geometry.csv``, ``knots.json`` and figures of the path, its frame, its curvature
 and torsion; prints a short summary with the continuity verdict. Every input is validated
@@ -45,7 +45,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     *_FRAME_COLUMNS,
 )
 
-# The paper's path (method.md §1, §6).
+# The paper's path (docs/paper-study.md).
 _PAPER_POINTS = [
     [1.0, 0.0, 1.0],
     [2.0, 0.0, 0.0],
@@ -209,6 +209,10 @@ def _build(spec: _PathSpec) -> tuple[BSplinePath, str]:
     return path, kind
 
 
+#: Rows of geometry.csv at most (~0.5 GB in memory, ~0.3 GB of text).
+MAX_GEOMETRY_SAMPLES = 2_000_000
+
+
 def geometry_table(
     path: BSplinePath, kind: str, samples: int, normal: Any = None
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -216,7 +220,7 @@ def geometry_table(
 
     ``curvature`` and ``torsion`` are the curve's (eq. 3; signed curvature and 0 for a
     planar path, NaN torsion where the curvature vanishes), for the Bishop frame its rates
-    ``k1, k2`` instead (method.md §2); T, N, B are the columns of the chosen frame's S
+    ``k1, k2`` instead (docs/method.md); T, N, B are the columns of the chosen frame's S
     (Bishop: T, N1, N2), returned also as S, shape (samples, 3, 3).
     """
     u = np.linspace(*path.domain, samples)
@@ -337,6 +341,12 @@ def path_command(
             raise InputError("--figure", f"unknown figure {f!r} (choices: orders){hint}")
     if samples < 2:
         raise InputError("--samples", f"must be >= 2, got {samples}")
+    if samples > MAX_GEOMETRY_SAMPLES:
+        # About 30 doubles a row plus the frames: 10^9 rows would need over 100 GB.
+        raise InputError(
+            "--samples",
+            f"must be <= {MAX_GEOMETRY_SAMPLES:,} (rows of geometry.csv), got {samples:,}",
+        )
     if domain is not None and knots is not None:
         raise InputError("--domain", "give either --domain or --knots, not both")
     if points is not None:

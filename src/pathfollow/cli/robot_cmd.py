@@ -33,6 +33,10 @@ def robot(
         table.add_row(name, f"{value:.12g}", unit, meaning)
     console = Console()
     console.print(table)
+    console.print(
+        "Coordinates, geometry and conventions: the Robots page of the documentation "
+        "(docs/robots.md)."
+    )
     if urdf is not None:
         if entry.urdf is None:
             raise InputError("--urdf", f"model {entry.name!r} has no URDF export")

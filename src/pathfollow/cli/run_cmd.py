@@ -2,17 +2,23 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from pathfollow.cli._app import app
-from pathfollow.errors import InputError, NumericalError
+from pathfollow.errors import InputError
+
+if TYPE_CHECKING:
+    from pathfollow.runner import ProgressSink, Setup
 
 console = Console(stderr=True)
 
@@ -60,59 +66,45 @@ def _fmt(x: object) -> str:
     return str(x)
 
 
-def simulate_with_progress(setup, label: str):
-    """Simulate ``setup`` with a rich progress bar over simulated time (compilation first)."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+@contextlib.contextmanager
+def console_stage(stage: str, setup: Setup, out: Path) -> Iterator[ProgressSink | None]:
+    """Show a run's stages on stderr (a :data:`pathfollow.runner.StageHook`).
 
-    from pathfollow.runner import simulate
-    from pathfollow.sim.progress import progress_sink
-
-    opts = setup.options
-    kind = f"digital, Ts = {opts.sample_time:g} s" if opts.sample_time else "continuous"
-    with Progress(
-        TextColumn(f"[bold]{label}[/] ({kind})"),
-        BarColumn(),
-        TextColumn("{task.fields[sim]:>6.2f} / {task.total:g} s simulated"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
-        task = bar.add_task("run", total=opts.t_end, sim=0.0)
-
-        def sink(fraction: float) -> None:
-            bar.update(task, completed=fraction * opts.t_end, sim=fraction * opts.t_end)
-
-        with progress_sink(sink):
-            return simulate(setup)
-
-
-def run_one(scenario_ref: str, out: Path | None, figures: bool, animation: bool):
-    """Load, validate, simulate and write one scenario; returns the RunResult.
-
-    Raises
-    ------
-    InputError
-        Invalid scenario or output folder (nothing is written).
-    NumericalError
-        The run failed; its partial trajectory and summary are written first.
+    A progress bar over simulated time while simulating (compilation comes first), a
+    status line while the results are written.
     """
-    from pathfollow import _jax
-    from pathfollow.runner import prepare, write_results
-    from pathfollow.scenario import load_scenario
+    name = setup.scenario.name
+    if stage == "simulate":
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    scenario = load_scenario(scenario_ref)
-    out = check_out_dir(out or Path("results") / scenario.name)
-    setup = prepare(scenario)
-    _jax.enable_compilation_cache()
-    result = simulate_with_progress(setup, scenario.name)
-    with console.status(f"[bold]{scenario.name}[/]: writing results to {out}"):
-        write_results(result, out, figures=figures, animation=animation)
-    s = result.summary
-    if not result.completed:
-        raise NumericalError(
-            f"{s['failure']}; partial trajectory in {out / 'trajectory.partial.npz'}"
-        )
-    table = Table(title=f"{scenario.name} → {out}", show_header=False)
+        t_end = setup.options.t_end
+        # Continuous options have no sample time.
+        ts = getattr(setup.options, "sample_time", 0.0)
+        kind = f"digital, Ts = {ts:g} s" if ts else "continuous"
+        with Progress(
+            TextColumn(f"[bold]{name}[/] ({kind})"),
+            BarColumn(),
+            TextColumn("{task.fields[sim]:>6.2f} / {task.total:g} s simulated"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+        ) as bar:
+            task = bar.add_task("run", total=t_end, sim=0.0)
+
+            def sink(fraction: float) -> None:
+                bar.update(task, completed=fraction * t_end, sim=fraction * t_end)
+
+            yield sink
+    elif stage == "write":
+        with console.status(f"[bold]{name}[/]: writing results to {out}"):
+            yield None
+    else:
+        yield None
+
+
+def summary_table(s: dict[str, Any], out: Path) -> Table:
+    """The headline numbers of a finished run (its ``summary.json`` ``s``, written to ``out``)."""
+    table = Table(title=f"{s['scenario']} → {out}", show_header=False)
     for key in (
         "max_path_error_after_approach",
         "final_path_error",
@@ -127,8 +119,7 @@ def run_one(scenario_ref: str, out: Path | None, figures: bool, animation: bool)
         _fmt([s["lyapunov_residual"]["median"], s["lyapunov_residual"]["max"]]),
     )
     table.add_row("solver steps", _fmt(s["solver"].get("num_steps", s["solver"].get("samples"))))
-    Console().print(table)
-    return result
+    return table
 
 
 @app.command("run")
@@ -143,7 +134,19 @@ def run_command(
     ] = False,
 ) -> None:
     """Simulate one scenario and write summary.json, trajectory.npz/.csv, figures, animation."""
-    run_one(scenario, out, not no_figures, not no_animation)
+    from pathfollow._jax import enable_compilation_cache
+    from pathfollow.runner import run_scenario
+    from pathfollow.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    folder = check_out_dir(out or Path("results") / sc.name)
+    enable_compilation_cache()
+    run = run_scenario(
+        sc, folder, figures=not no_figures, animation=not no_animation, stage=console_stage
+    )
+    Console().print(summary_table(run.result.summary, run.out))
+    for warning in run.result.summary.get("warnings", []):
+        print(f"pathfollow: warning: {warning}", file=sys.stderr)
 
 
 @app.command("scenarios")
@@ -174,29 +177,62 @@ def paper_command(
     no_animation: Annotated[bool, typer.Option("--no-animation", help="Skip the GIFs.")] = False,
 ) -> None:
     """Reproduce the paper's study: paper-k3 and paper-k4, every figure, report.md."""
+    from pathfollow._jax import enable_compilation_cache
     from pathfollow.report import write_paper_report
 
     check_out_dir(out)
-    write_paper_report(out, animation=not no_animation, console=console)
+    enable_compilation_cache()
+    summaries = write_paper_report(
+        out,
+        animation=not no_animation,
+        log=lambda line: console.print(f"[bold]paper[/] {line}"),
+        stage=console_stage,
+        console=console,
+    )
+    for name, summary in summaries.items():
+        Console().print(summary_table(summary, out / name))
 
 
-STUDIES = ("knot-spikes",)
+STUDIES = ("knot-spikes", "robustness")
 
 
 @app.command("study")
 def study_command(
-    name: Annotated[str, typer.Argument(help="The study: knot-spikes.")],
+    name: Annotated[str, typer.Argument(help="The study: knot-spikes or robustness.")],
     out: Annotated[
         Path | None, typer.Option("--out", help="Result folder (default results/<study>).")
     ] = None,
+    t_end: Annotated[
+        float | None,
+        typer.Option(
+            "--t-end",
+            help="robustness only: horizon of every run in s (default 12: the approach and "
+            "the first knot).",
+        ),
+    ] = None,
 ) -> None:
-    """Run a multi-run study (knot-spikes: control jumps at the knots vs offset and Ts)."""
+    """Run a multi-run study: knot-spikes (control jumps at the knots vs offset and Ts) or
+    robustness (paper-k4 under payloads, mass errors, measurement noise and delay)."""
     if name not in STUDIES:
         raise InputError("study", f"unknown study '{name}'; available: {', '.join(STUDIES)}")
-    from pathfollow import _jax
-    from pathfollow.study import knot_spike_study
+    if t_end is not None and name != "robustness":
+        raise InputError("--t-end", f"applies to the robustness study only, not to '{name}'")
+    from pathfollow._jax import enable_compilation_cache, require_x64
 
     out = check_out_dir(out or Path("results") / name)
-    _jax.enable_compilation_cache()
-    result = knot_spike_study(out, console=console)
-    Console().print(result["markdown"])
+    if name == "robustness":
+        from pathfollow.robustness import DEFAULT_T_END, check_t_end, robustness_study
+
+        horizon = DEFAULT_T_END if t_end is None else t_end
+        check_t_end(horizon, "--t-end")
+        require_x64()
+        enable_compilation_cache()
+        result = robustness_study(out, console=console, t_end=horizon)
+    else:
+        from pathfollow.study import knot_spike_study
+
+        require_x64()
+        enable_compilation_cache()
+        result = knot_spike_study(out, console=console)
+    # Plain text: the table's "[m]" and "![...](...)" are not rich markup.
+    Console().print(result["markdown"], markup=False, highlight=False, soft_wrap=True)

@@ -12,18 +12,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from pathfollow.control.laws import dynamic_law, kinematic_law
+from pathfollow.control.laws import dynamic_torques, kinematic_law
 from pathfollow.control.projection import Projection, project
 from pathfollow.control.references import Reference
 from pathfollow.geometry.bspline import Side
 from pathfollow.geometry.frames import FramedPath
-from pathfollow.robot import G_f, reduced_dynamics
-from pathfollow.robot.reduction import (
-    reduced_coriolis_product,
-    reduced_gravity,
-    reduced_input_matrix,
-    reduced_mass_matrix,
-)
+from pathfollow.robot import G_f
 from pathfollow.small_linalg import mv
 
 ZDOT_REF_MODES: tuple[str, ...] = ("exact", "backward-difference")
@@ -60,8 +54,6 @@ class ControlOutput(NamedTuple):
         Desired position in the path frame.
     proj : Projection
         ``d``, ``L``, ``F``, ``p``, ``r`` and the frame.
-    dyn : tuple
-        The reduced dynamics ``(Q*, C*, D*, B*, C_K*)`` at (q, z).
     """
 
     u: jax.Array
@@ -69,7 +61,6 @@ class ControlOutput(NamedTuple):
     zdot_ref: jax.Array
     d_des: jax.Array
     proj: Projection
-    dyn: tuple
 
 
 class PathFollowingController(eqx.Module):
@@ -125,7 +116,7 @@ class PathFollowingController(eqx.Module):
         u: jax.Array,
         zdot_ref: jax.Array | None = None,
     ) -> ControlOutput:
-        """Torques at one instant (eq. 26-27).
+        """Torques at one instant (eq. 26-27) and what they were computed from.
 
         Parameters
         ----------
@@ -142,9 +133,8 @@ class PathFollowingController(eqx.Module):
         else:
             zr, (proj, d_des) = self.z_ref(q, u, t)
             zrd = zdot_ref
-        dyn = reduced_dynamics(self.model, q, z)
-        tau = dynamic_law(dyn.Q, dyn.C, dyn.D, dyn.B, dyn.CK, z, zr, zrd, self.gains.Kd)
-        return ControlOutput(tau, zr, zrd, d_des, proj, tuple(dyn))
+        tau = dynamic_torques(self.model, q, z, zr, zrd, self.gains.Kd)
+        return ControlOutput(tau, zr, zrd, d_des, proj)
 
     def torques(
         self,
@@ -154,28 +144,11 @@ class PathFollowingController(eqx.Module):
         u: jax.Array,
         zdot_ref: jax.Array | None = None,
     ) -> tuple[jax.Array, jax.Array, jax.Array]:
-        """The torques of eq. 27 in their cheapest exact form, for real-time use.
-
-        Equal to ``control(...).u``: ``C*`` appears only times vectors and ``C_K*`` is
-        omitted because it vanishes identically for models whose ``C`` comes from
-        Christoffel symbols (all of this package's; tests check both facts).
+        """The torques of :meth:`control` alone, for real-time use and the digital loop.
 
         Returns
         -------
         u, z_ref, zdot_ref : jax.Array, shape (n_z,)
         """
-        if zdot_ref is None:
-            zr, zrd, _ = self.zdot_ref_exact(q, z, u, t)
-        else:
-            zr, _ = self.z_ref(q, u, t)
-            zrd = zdot_ref
-        m = self.model
-        e_z = z - zr
-        rhs = (
-            mv(reduced_mass_matrix(m, q), zrd)
-            + reduced_coriolis_product(m, q, z, zr)
-            + reduced_gravity(m, q)
-            - self.gains.Kd * e_z
-        )
-        tau = jnp.linalg.solve(reduced_input_matrix(m, q), rhs)
-        return tau, zr, zrd
+        out = self.control(t, q, z, u, zdot_ref)
+        return out.u, out.z_ref, out.zdot_ref

@@ -6,6 +6,13 @@ import jax
 import jax.numpy as jnp
 
 from pathfollow.control.projection import Projection, pseudo_inverse_solve
+from pathfollow.robot.reduction import (
+    reduced_coriolis_product,
+    reduced_gravity,
+    reduced_input_matrix,
+    reduced_mass_matrix,
+)
+from pathfollow.small_linalg import mv
 
 
 def kinematic_law(
@@ -38,27 +45,28 @@ def kinematic_law(
     return pseudo_inverse_solve(proj.L, d_des_dot + Kk * e_d - proj.F, damping)
 
 
-def dynamic_law(
-    Q: jax.Array,
-    C: jax.Array,
-    D: jax.Array,
-    B: jax.Array,
-    CK: jax.Array,
+def dynamic_torques(
+    model,
+    q: jax.Array,
     z: jax.Array,
     z_ref: jax.Array,
     zdot_ref: jax.Array,
     Kd: jax.Array,
 ) -> jax.Array:
-    """Model-based torques (eq. 27).
+    """Model-based torques (eq. 27) in product form.
 
-    ``u = B*^-1 (Q* zdot_ref + C* z_ref + D* - K_d e_z - C_K* e_z)``.
+    ``u = B*^-1 (Q* zdot_ref + C*(q, z) z_ref + D* - K_d e_z)``, ``e_z = z - z_ref``.
+    ``C*`` enters only times ``z_ref``
+    (:func:`~pathfollow.robot.reduction.reduced_coriolis_product`, never formed), and
+    ``C_K* e_z`` is omitted: ``C_K*`` vanishes identically for models whose ``C`` comes
+    from Christoffel symbols, as all of this package's do (tests check it and hold this
+    form equal to eq. 27 with every matrix formed).
 
     Parameters
     ----------
-    Q, C, B, CK : jax.Array, shape (n_z, n_z)
-        Reduced inertia, Coriolis, input and correction matrices (eq. 14-15).
-    D : jax.Array, shape (n_z,)
-        Reduced gravity vector.
+    model
+        The controller's robot model (:class:`pathfollow.robot.MobileManipulator`).
+    q : jax.Array, shape (n_q,)
     z, z_ref, zdot_ref : jax.Array, shape (n_z,)
         Velocities, their reference and its time derivative.
     Kd : jax.Array, shape (n_z,)
@@ -68,6 +76,28 @@ def dynamic_law(
     -------
     jax.Array, shape (n_z,)
     """
-    e_z = z - z_ref
-    rhs = Q @ zdot_ref + C @ z_ref + D - Kd * e_z - CK @ e_z
-    return jnp.linalg.solve(B, rhs)
+    rhs = (
+        mv(reduced_mass_matrix(model, q), zdot_ref)
+        + reduced_coriolis_product(model, q, z, z_ref)
+        + reduced_gravity(model, q)
+        - Kd * (z - z_ref)
+    )
+    return jnp.linalg.solve(reduced_input_matrix(model, q), rhs)
+
+
+def backward_difference(
+    z_ref: jax.Array, z_ref_prev: jax.Array, have_prev: jax.Array, sample_time: jax.Array
+) -> jax.Array:
+    """A digital controller's ``zdot_ref``: ``(z_ref(t_k) - z_ref(t_k-1)) / Ts``.
+
+    Zero at the first sample (``have_prev`` false), where there is no previous value.
+    Shared by the digital simulation and :class:`~pathfollow.control.realtime.RealTimeController`,
+    so both compute the same torques.
+
+    Parameters
+    ----------
+    z_ref, z_ref_prev : jax.Array, shape (n_z,)
+    have_prev : jax.Array, shape (), bool or 0/1
+    sample_time : jax.Array, shape ()
+    """
+    return jnp.where(have_prev, (z_ref - z_ref_prev) / sample_time, jnp.zeros_like(z_ref))

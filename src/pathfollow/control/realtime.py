@@ -2,8 +2,7 @@
 
 :class:`RealTimeController` wraps a :class:`~pathfollow.control.controller.PathFollowingController`
 into one ahead-of-time compiled XLA executable per mode: numpy state in, numpy torques
-out, the same torques as the simulation's controller (``controller.torques``, which
-equals ``controller.control(...).u``).
+out, the same torques as the simulation's controller (``controller.torques``).
 
 Per-call cost
 -------------
@@ -23,8 +22,8 @@ In all ~30 us median per call on the 2-core development machine (p99 ~80 us unde
 JAX's default *asynchronous* CPU dispatch hands every execution to a worker thread and
 wakes the caller when it is done; for a computation this small the two thread hand-offs
 cost more than the arithmetic (the median call triples, with a long tail under load).
-``pathfollow`` switches it off when imported (:mod:`pathfollow._jax`), so import
-``pathfollow`` before running any JAX computation in the control process.
+:func:`pathfollow.configure` switches it off (its default), so call it before running
+any JAX computation in the control process.
 ``benchmarks/run.py --only step_api`` measures all three parts on the machine at hand.
 """
 
@@ -38,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.control.controller import ZDOT_REF_MODES, PathFollowingController
+from pathfollow.control.laws import backward_difference
 from pathfollow.errors import InputError
 
 
@@ -121,9 +121,9 @@ class RealTimeController:
             else:
                 base = n_q + n_z + 2
                 zr_prev, have_prev, ts = x[base : base + n_z], x[base + n_z], x[base + n_z + 1]
-                # The same expression as the digital simulation (sim/closed_loop.py).
+                # The same function as the digital simulation's.
                 zr, _ = c.z_ref(q, u, t)
-                zrd = jnp.where(have_prev > 0, (zr - zr_prev) / ts, jnp.zeros_like(zr))
+                zrd = backward_difference(zr, zr_prev, have_prev > 0, ts)
                 tau, zr, zrd = c.torques(t, q, z, u, zdot_ref=zrd)
             return jnp.concatenate([tau, zr, zrd])
 

@@ -1,7 +1,7 @@
 """References of the path-following task: the path-parameter rate and the desired d_d(t).
 
 ``d_d(t)`` moves the desired position relative to the path from ``d(0)`` (where the robot
-starts) to ``offset`` over an approach (method.md §6). Its exact time derivative comes from
+starts) to ``offset`` over an approach (docs/method.md). Its exact time derivative comes from
 ``jax.jvp``, so no formula is written twice.
 """
 

@@ -18,7 +18,7 @@ from pathfollow.geometry.bspline import BSplinePath
 
 
 def parametric_speed(path: BSplinePath, u: float | np.ndarray, side: str = "right") -> np.ndarray:
-    """Parametric speed upsilon(u) = |r'(u)| (method.md §2, ``sdot = upsilon udot``).
+    """Parametric speed upsilon(u) = |r'(u)| (docs/method.md, ``sdot = upsilon udot``).
 
     Parameters
     ----------

@@ -1,4 +1,6 @@
-"""The Bishop (rotation-minimizing, parallel-transport) frame ``S = [T N1 N2]`` (method.md §2).
+"""The Bishop (rotation-minimizing, parallel-transport) frame ``S = [T N1 N2]``.
+
+See docs/method.md, "Frames".
 
 Equations. With ``upsilon = |r'|``, ``T = r'/upsilon`` and the curvature vector
 
@@ -56,7 +58,7 @@ from numpy.polynomial import chebyshev as npcheb
 
 from pathfollow.errors import GeometryError, InputError
 from pathfollow.geometry.bspline import BSplinePath, PathData, Side, path_derivatives
-from pathfollow.geometry.frames import FrameValue, bishop_w
+from pathfollow.geometry.frame_types import FrameValue, bishop_w
 
 #: Degree of the Chebyshev series of N1 on each piece.
 CHEB_DEGREE = 20
@@ -111,7 +113,7 @@ def bishop_frame(
     Returns
     -------
     FrameValue
-        ``S = [T N1 N2]`` (3, 3), ``W`` (3, 3) as in method.md §2, ``rates = (k1, k2)``
+        ``S = [T N1 N2]`` (3, 3), ``W`` (3, 3) as in docs/method.md, "Frames", ``rates = (k1, k2)``
         (2,), ``speed = |r'|``.
     """
     d = path_derivatives(data, u, 2, side)

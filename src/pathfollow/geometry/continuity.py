@@ -1,7 +1,7 @@
 """Continuity of a path at its knots, and what it means for the controller (paper §5, §7).
 
-At an interior knot of multiplicity ``m`` a degree-``k`` B-spline is C^(k-m) (method.md
-§1). The Frenet frame's body rate W holds curvature and torsion (eq. 3, 6); torsion needs
+At an interior knot of multiplicity ``m`` a degree-``k`` B-spline is C^(k-m) (docs/method.md,
+"Paths"). The Frenet frame's body rate W holds curvature and torsion (eq. 3, 6); torsion needs
 r''', so on a C2 path (k = 3, simple knots) it jumps at every knot -- the paper's central
 observation (Fig. 8-9). :func:`analyze_continuity` measures those jumps from the exact
 one-sided limits (:meth:`BSplinePath.evaluate` with ``side``) and says whether the path is
@@ -121,7 +121,7 @@ class KnotContinuity:
     torsion: tuple[float, float]
 
     def to_dict(self) -> dict[str, Any]:
-        """The knot's entry of ``knots.json`` (design.md)."""
+        """The knot's entry of ``knots.json`` (docs/results.md)."""
         return {
             "value": self.value,
             "multiplicity": self.multiplicity,
@@ -167,7 +167,7 @@ class ContinuityReport:
         return [kn.continuity for kn in self.knots]
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``knots.json`` document (design.md, "Results")."""
+        """The ``knots.json`` document (docs/results.md)."""
         return {
             "degree": self.degree,
             "knots": [kn.to_dict() for kn in self.knots],

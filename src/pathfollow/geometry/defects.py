@@ -1,7 +1,7 @@
 """Where a moving frame is undefined on a path, found at set-up rather than in the loop.
 
 The Frenet frame (eq. 2) needs ``r' x r'' != 0``: it breaks down on straight pieces and
-at inflection points. Every frame needs ``r' != 0`` (T = r'/|r'|), which fails where
+at inflection points. Every frame needs ``r' != 0`` (``T = r'/|r'|``), which fails where
 consecutive control points repeat. Both are found by dense sampling of each knot span
 (one-sided limits at the knots) and local refinement of every sampled minimum with
 bounded Brent minimisation.

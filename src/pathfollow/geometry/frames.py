@@ -1,57 +1,45 @@
-"""Moving frames along a path: one interface, S (3x3, first column T) and W (method.md §2).
+"""Moving frames along a path: one interface, S (3x3, first column T) and W.
+
+See docs/method.md, "Frames".
 
 ``W = S^T S' / upsilon`` is the skew body rate per unit arc length, so ``S' = upsilon S W``
 (eq. 5-6) and ``Sdot = sdot S W`` (eq. 7). The controller only ever sees ``S`` and ``W``.
 All functions here are pure JAX and can be jitted, vmapped and differentiated.
+
+Each frame kind is a :class:`~pathfollow.geometry.frame_types.FrameEvaluator`: Frenet and
+planar are here, Bishop in :mod:`pathfollow.geometry.bishop`; :class:`FramedPath` picks
+one by name.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal, NamedTuple
+from typing import Literal
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pathfollow.errors import InputError
+from pathfollow.geometry.bishop import bishop_frame, bishop_setup
 from pathfollow.geometry.bspline import BSplinePath, PathData, Side, path_derivatives
+from pathfollow.geometry.frame_types import FrameEvaluator, FrameValue, frenet_w
+
+__all__ = [
+    "FRAME_KINDS",
+    "FrameEvaluator",
+    "FrameKind",
+    "FrameValue",
+    "FramedPath",
+    "frenet_frame",
+    "frenet_w",
+    "make_framed_path",
+    "planar_frame",
+    "sample_frames",
+]
 
 FrameKind = Literal["frenet", "planar", "bishop"]
-FRAME_KINDS: tuple[str, ...] = ("frenet", "planar", "bishop")
-
-
-class FrameValue(NamedTuple):
-    """A frame at one parameter value.
-
-    Attributes
-    ----------
-    S : jax.Array, shape (3, 3)
-        Rotation whose columns are the frame's axes (T first).
-    W : jax.Array, shape (3, 3)
-        Skew body rate per unit arc length.
-    rates : jax.Array, shape (2,)
-        ``(kappa, tau)`` for Frenet and planar frames, ``(k1, k2)`` for Bishop.
-    speed : jax.Array, shape ()
-        Parametric speed ``upsilon = |r'|``.
-    """
-
-    S: jax.Array
-    W: jax.Array
-    rates: jax.Array
-    speed: jax.Array
-
-
-def frenet_w(kappa: jax.Array, tau: jax.Array) -> jax.Array:
-    """Frenet body rate matrix W (eq. 6), shape (3, 3)."""
-    z = jnp.zeros_like(kappa)
-    return jnp.array([[z, -kappa, z], [kappa, z, -tau], [z, tau, z]])
-
-
-def bishop_w(k1: jax.Array, k2: jax.Array) -> jax.Array:
-    """Bishop body rate matrix W (method.md §2), shape (3, 3)."""
-    z = jnp.zeros_like(k1)
-    return jnp.array([[z, -k1, -k2], [k1, z, z], [k2, z, z]])
 
 
 def frenet_frame(r1: jax.Array, r2: jax.Array, r3: jax.Array) -> FrameValue:
@@ -87,6 +75,25 @@ def planar_frame(r1: jax.Array, r2: jax.Array) -> FrameValue:
     return FrameValue(s, frenet_w(kappa, tau), jnp.stack([kappa, tau]), speed)
 
 
+def _frenet_at(data: PathData, extra: jax.Array, u: jax.Array, side: Side = "right") -> FrameValue:
+    d = path_derivatives(data, u, 3, side)
+    return frenet_frame(d[1], d[2], d[3])
+
+
+def _planar_at(data: PathData, extra: jax.Array, u: jax.Array, side: Side = "right") -> FrameValue:
+    d = path_derivatives(data, u, 2, side)
+    return planar_frame(d[1], d[2])
+
+
+#: Every frame kind behind the one interface, :meth:`FramedPath.frame`.
+_EVALUATORS: dict[str, FrameEvaluator] = {
+    "frenet": _frenet_at,
+    "planar": _planar_at,
+    "bishop": bishop_frame,
+}
+FRAME_KINDS: tuple[str, ...] = tuple(_EVALUATORS)
+
+
 class FramedPath(eqx.Module):
     """A path with its moving frame: everything the controller needs about the path.
 
@@ -112,17 +119,11 @@ class FramedPath(eqx.Module):
 
     def frame(self, u: jax.Array, side: Side = "right") -> FrameValue:
         """The frame at u (see :class:`FrameValue`)."""
-        if self.kind == "frenet":
-            d = path_derivatives(self.data, u, 3, side)
-            return frenet_frame(d[1], d[2], d[3])
-        if self.kind == "planar":
-            d = path_derivatives(self.data, u, 2, side)
-            return planar_frame(d[1], d[2])
-        if self.kind == "bishop":
-            from pathfollow.geometry.bishop import bishop_frame
-
-            return bishop_frame(self.data, self.extra, u, side)
-        raise ValueError(f"unknown frame kind {self.kind!r}")
+        try:
+            evaluate = _EVALUATORS[self.kind]
+        except KeyError:
+            raise ValueError(f"unknown frame kind {self.kind!r}") from None
+        return evaluate(self.data, self.extra, u, side)
 
 
 def make_framed_path(
@@ -142,19 +143,13 @@ def make_framed_path(
         normal to T); by default ``unit(e_z x T(a))`` (``e_x`` instead of ``e_z`` if T(a)
         is vertical), see :func:`pathfollow.geometry.bishop.initial_normal`.
     """
-    from pathfollow.errors import InputError
-
     if kind not in FRAME_KINDS:
         raise InputError("path.frame", f"must be one of {', '.join(FRAME_KINDS)}; got {kind!r}")
     if kind == "planar" and path.dim != 2:
         raise InputError(
             "path.frame", "'planar' needs 2D control points; use 'frenet' or 'bishop' in 3D"
         )
-    extra = jnp.zeros((0,))
-    if kind == "bishop":
-        from pathfollow.geometry.bishop import bishop_setup
-
-        extra = bishop_setup(path, normal)
+    extra = bishop_setup(path, normal) if kind == "bishop" else jnp.zeros((0,))
     return FramedPath(path.jax_data(), kind, extra)
 
 

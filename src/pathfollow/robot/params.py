@@ -1,9 +1,13 @@
 """Robot parameters: frozen, validated dataclasses with units and meanings.
 
-A robot's parameters are plain floats in a frozen dataclass, so a model holding them is
-hashable (it can be a static part of a jitted function's argument) and cannot change under
-a running simulation. Each field carries ``metadata = {"unit": ..., "meaning": ...,
-"rule": ...}``: the rule is checked at construction, the unit and meaning feed the CLI table.
+A robot's parameters are numbers in a frozen dataclass that cannot change under a running
+simulation. The dataclass is also a JAX pytree whose leaves are the values. As Python
+floats (the default) equinox's ``filter_jit`` takes them as compile-time constants, which
+XLA folds into the arithmetic (~10 % faster loops); :func:`traced` turns them into float64
+scalars that compiled functions take as arguments, so that one compilation serves every
+parameter set (the plants of a robustness study, a batch over masses). Each field carries
+``metadata = {"unit": ..., "meaning": ..., "rule": ...}``: the rule is checked at
+construction, the unit and meaning feed the CLI table.
 """
 
 from __future__ import annotations
@@ -16,11 +20,24 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, Self
 
+import jax
+import numpy as np
+
 from pathfollow.errors import InputError
 
 Rule = Literal["positive", "nonnegative", "finite"]
 
 _RULE_TEXT: dict[str, str] = {"positive": "> 0", "nonnegative": ">= 0", "finite": "finite"}
+
+
+def traced(tree: Any) -> Any:
+    """``tree`` (a model, a plant) with every Python float leaf as a float64 scalar.
+
+    Compiled functions then take the parameters as arguments instead of constants: models
+    that differ only in their values share one compilation (and one persistent-cache
+    entry), at the price of XLA no longer folding them into the arithmetic.
+    """
+    return jax.tree.map(lambda x: np.float64(x) if type(x) is float else x, tree)
 
 
 def param(default: float, unit: str, meaning: str, rule: Rule) -> Any:
@@ -33,7 +50,7 @@ def param(default: float, unit: str, meaning: str, rule: Rule) -> Any:
     unit
         Unit string for display, e.g. ``"kg m^2"``.
     meaning
-        One-line description, with the symbol of reference-robot.md.
+        One-line description, with the symbol used in the documentation (docs/robots.md).
     rule
         ``"positive"`` (> 0), ``"nonnegative"`` (>= 0) or ``"finite"`` (any finite real).
     """
@@ -57,6 +74,22 @@ class RobotParams:
     """
 
     FIELD_PREFIX = "robot.params"
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+
+        # Unflattening bypasses __init__: inside a compiled function the leaves are tracers,
+        # which the validation of __post_init__ could not (and need not) check again.
+        def flatten(obj: RobotParams) -> tuple[tuple[Any, ...], None]:
+            return tuple(getattr(obj, f.name) for f in dataclasses.fields(obj)), None
+
+        def unflatten(_: None, leaves: tuple[Any, ...]) -> RobotParams:
+            obj = object.__new__(cls)
+            for f, leaf in zip(dataclasses.fields(cls), leaves, strict=True):
+                object.__setattr__(obj, f.name, leaf)
+            return obj
+
+        jax.tree_util.register_pytree_node(cls, flatten, unflatten)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -113,12 +146,12 @@ class RobotParams:
         return cls(**dict(mapping))
 
     def to_dict(self) -> dict[str, float]:
-        """``{name: value}`` in declaration order."""
-        return {name: getattr(self, name) for name in self.names()}
+        """``{name: value}`` in declaration order, as Python floats."""
+        return {name: float(getattr(self, name)) for name in self.names()}
 
     def rows(self) -> list[tuple[str, float, str, str]]:
         """``(name, value, unit, meaning)`` per parameter, for display."""
         return [
-            (f.name, getattr(self, f.name), f.metadata["unit"], f.metadata["meaning"])
+            (f.name, float(getattr(self, f.name)), f.metadata["unit"], f.metadata["meaning"])
             for f in dataclasses.fields(self)
         ]

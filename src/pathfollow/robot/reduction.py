@@ -27,7 +27,7 @@ from pathfollow.robot.dynamics import (
     mass_matrix,
     mass_matrix_and_derivative,
 )
-from pathfollow.small_linalg import mm, mv, tmm
+from pathfollow.small_linalg import cholesky_solve, mm, mv, tmm
 
 
 class ReducedDynamics(NamedTuple):
@@ -79,8 +79,7 @@ def reduced_mass_matrix(model: MobileManipulator, q: jax.Array) -> jax.Array:
 def _reduced_terms(
     model: MobileManipulator, q: jax.Array, z: jax.Array
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
-    """``Q*, C*, D*, B*`` and ``qdot``; shared by :func:`reduced_dynamics` and
-    :func:`forward_dynamics` so that XLA can merge the two when both are traced together."""
+    """``Q*, C*, D*, B*`` and ``qdot`` at ``(q, z)``."""
     gf = G_f(model, q)
     qdot = mv(gf, z)
     gf_dot = jax.jvp(lambda x: G_f(model, x), (q,), (qdot,))[1]
@@ -116,9 +115,17 @@ def reduced_dynamics(model: MobileManipulator, q: jax.Array, z: jax.Array) -> Re
 
 
 def forward_dynamics(
-    model: MobileManipulator, q: jax.Array, z: jax.Array, u: jax.Array
+    model: MobileManipulator,
+    q: jax.Array,
+    z: jax.Array,
+    u: jax.Array,
+    force: jax.Array | None = None,
 ) -> tuple[jax.Array, jax.Array]:
     """State derivative of the reduced model under inputs ``u`` (eq. 12, 14).
+
+    ``zdot = Q*^-1 (B* u - C*(q, z) z - D* + G_f^T f)``, with ``C*`` only as a product
+    (:func:`reduced_coriolis_product`) and one Cholesky solve: the plant of every closed
+    loop. Tests hold it equal to the solve with every matrix of eq. 14 formed.
 
     Parameters
     ----------
@@ -128,17 +135,20 @@ def forward_dynamics(
     z : jax.Array, shape (n_z,)
     u : jax.Array, shape (n_z,)
         Inputs (wheel torques, joint torques/forces).
+    force : jax.Array, shape (n_q,), optional
+        External generalized force on the coordinates ``q``.
 
     Returns
     -------
     qdot : jax.Array, shape (n_q,)
         ``G_f(q) z``.
     zdot : jax.Array, shape (n_z,)
-        ``Q*^-1 (B* u - C* z - D*)``.
     """
-    q_star, c_star, d_star, b_star, qdot = _reduced_terms(model, q, z)
-    zdot = jnp.linalg.solve(q_star, mv(b_star, u) - mv(c_star, z) - d_star)
-    return qdot, zdot
+    f = mv(reduced_input_matrix(model, q), u) - reduced_coriolis_product(model, q, z, z)
+    if force is not None:
+        f = f + mv(G_f(model, q).T, force)
+    zdot = cholesky_solve(reduced_mass_matrix(model, q), f - reduced_gravity(model, q))
+    return mv(G_f(model, q), z), zdot
 
 
 def coriolis_product(

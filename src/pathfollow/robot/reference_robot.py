@@ -1,6 +1,6 @@
 """The reference robot: a differential-drive (unicycle) platform carrying an RPR arm.
 
-Geometry, masses and inertias are those of ``shared/docs/reference-robot.md``, every one
+Geometry, masses and inertias are those of ``docs/robots.md``, every one
 overridable through :class:`UnicycleRPRParams`. Coordinates
 
     q = (x, y, theta, q1, q2, q3),   z = (omega_R, omega_L, q1dot, q2dot, q3dot),
@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -68,15 +67,17 @@ def _rot_y(angle: jax.Array) -> jax.Array:
 class UnicycleRPR(MobileManipulator):
     """Unicycle + RPR arm as a :class:`MobileManipulator` (bodies: platform, links 1-3).
 
-    The parameters are a static (hashable) field: they are compile-time constants of any
-    jitted function that takes the model, and a new parameter set compiles anew.
+    The parameters are pytree leaves of the model (see :mod:`pathfollow.robot.params`):
+    compile-time constants as Python floats, or arguments after
+    :func:`~pathfollow.robot.params.traced`, so that a new parameter set (a heavier link)
+    reuses the compilation.
 
     Attributes
     ----------
     params : UnicycleRPRParams
     """
 
-    params: UnicycleRPRParams = eqx.field(static=True)
+    params: UnicycleRPRParams
 
     n_p: ClassVar[int] = 3
     n_eta: ClassVar[int] = 2
@@ -144,7 +145,7 @@ class UnicycleRPR(MobileManipulator):
         return jnp.array([0.0, 0.0, -self.params.gravity])
 
     def guidance_point(self, q: jax.Array) -> jax.Array:
-        """End effector at the tip of link 3 (reference-robot.md), shape (3,)."""
+        """End effector at the tip of link 3 (docs/robots.md), shape (3,)."""
         _, carriage, psi = self._carriage(q)
         q3 = q[5]
         direction = jnp.stack([jnp.sin(q3) * jnp.cos(psi), jnp.sin(q3) * jnp.sin(psi), jnp.cos(q3)])
@@ -152,7 +153,7 @@ class UnicycleRPR(MobileManipulator):
 
 
 class UnicycleRPRClosedForm(UnicycleRPR):
-    """The reference robot with its energies in closed form (reference-robot.md).
+    """The reference robot with its energies in closed form (docs/robots.md).
 
     Same bodies, constraint and guidance point as :class:`UnicycleRPR`; only ``T``, ``Q``
     and ``V`` are written as scalar expressions. ``C``, ``D`` and the reduction still come
@@ -164,7 +165,7 @@ class UnicycleRPRClosedForm(UnicycleRPR):
     """
 
     def kinetic_energy(self, q: jax.Array, qdot: jax.Array) -> jax.Array:
-        """``T`` as written in reference-robot.md, shape ()."""
+        """``T`` as written in docs/robots.md, shape ()."""
         p = self.params
         theta, q1, q3 = q[2], q[3], q[5]
         xd, yd, thd, q1d, q2d, q3d = (qdot[i] for i in range(6))
@@ -214,7 +215,7 @@ def unicycle_rpr(
     Parameters
     ----------
     params
-        Its parameters; default reference-robot.md's values.
+        Its parameters; default: the values of docs/robots.md.
     closed_form
         ``True`` (default): :class:`UnicycleRPRClosedForm`, the fast one for the closed loop.
         ``False``: :class:`UnicycleRPR`, energies derived from the bodies' poses.

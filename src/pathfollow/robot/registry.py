@@ -44,7 +44,7 @@ ROBOT_MODELS: Mapping[str, RobotEntry] = MappingProxyType(
         "unicycle-rpr": RobotEntry(
             name="unicycle-rpr",
             summary="differential-drive (unicycle) platform carrying an RPR arm "
-            "(reference-robot.md)",
+            "(the reference robot, docs/robots.md)",
             params_type=UnicycleRPRParams,
             build=unicycle_rpr,
             urdf=to_urdf,

@@ -80,7 +80,7 @@ def to_urdf(params: UnicycleRPRParams | None = None, name: str = "unicycle_rpr")
     Parameters
     ----------
     params
-        The robot's parameters; default reference-robot.md's values.
+        The robot's parameters; default: the reference robot's values (docs/robots.md).
     name
         The ``<robot name>``.
 

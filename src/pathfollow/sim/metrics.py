@@ -1,4 +1,4 @@
-"""Headline numbers of a run (design.md, summary.json)."""
+"""Headline numbers of a run (``summary.json``, docs/results.md)."""
 
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ def lyapunov_residual(
 def run_metrics(
     traj: dict[str, np.ndarray], knot_times: Sequence[float], approach_time: float
 ) -> dict[str, object]:
-    """The metrics of design.md's ``summary.json`` from a trajectory.
+    """The metrics of ``summary.json`` (docs/results.md) from a trajectory.
 
     Parameters
     ----------

@@ -8,8 +8,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.control.controller import PathFollowingController
-from pathfollow.robot import G_f, reduced_dynamics
-from pathfollow.sim.closed_loop import RawSolution, split_state
+from pathfollow.robot import G_f
+from pathfollow.robot.reduction import (
+    reduced_coriolis_product,
+    reduced_gravity,
+    reduced_input_matrix,
+    reduced_mass_matrix,
+)
+from pathfollow.sim.disturbances import ForceSchedule
+from pathfollow.sim.fields import ClosedLoop
+from pathfollow.sim.solution import RawSolution, split_state
+from pathfollow.small_linalg import mv
 
 
 def lyapunov_terms(
@@ -19,12 +28,13 @@ def lyapunov_terms(
     tau: jax.Array,
     z_ref: jax.Array,
     zdot_ref: jax.Array,
-) -> tuple[jax.Array, jax.Array]:
+) -> tuple[jax.Array, jax.Array, jax.Array]:
     """``Vdot`` of ``V = 1/2 e_z^T Q* e_z`` (eq. 30) and the target ``-e_z^T K_d e_z`` (eq. 31).
 
-    ``Q* edot_z`` is taken from the plant's equation of motion (eq. 14),
-    ``B* u - C* z - D* - Q* zdot_ref``, and ``Qdot*`` by ``jax.jvp`` along
-    ``qdot = G_f z``: neither uses the identity being checked.
+    The plant is the controller's own model. ``Q* edot_z`` is taken from the plant's
+    equation of motion (eq. 14), ``B* u - C* z - D* - Q* zdot_ref``, and ``Qdot*`` by
+    ``jax.jvp`` along ``qdot = G_f z``: neither uses the identity being checked. ``C*``
+    appears only as the product ``C*(q, z) z``.
 
     Returns
     -------
@@ -34,38 +44,79 @@ def lyapunov_terms(
         newtons), so where ``e_z`` is tiny the identity cannot be resolved in float64.
     """
     model = controller.model
-
-    def q_star(qq: jax.Array) -> jax.Array:
-        return reduced_dynamics(model, qq, z).Q
-
-    Q, qdot_star = jax.jvp(q_star, (q,), (G_f(model, q) @ z,))
-    dyn = reduced_dynamics(model, q, z)
+    Q, qdot_star = jax.jvp(lambda qq: reduced_mass_matrix(model, qq), (q,), (mv(G_f(model, q), z),))
+    terms = (
+        mv(reduced_input_matrix(model, q), tau),
+        reduced_coriolis_product(model, q, z, z),
+        reduced_gravity(model, q),
+        mv(Q, zdot_ref),
+    )
     e_z = z - z_ref
-    q_ezdot = dyn.B @ tau - dyn.C @ z - dyn.D - Q @ zdot_ref
+    q_ezdot = terms[0] - terms[1] - terms[2] - terms[3]
     vdot = e_z @ q_ezdot + 0.5 * e_z @ qdot_star @ e_z
-    size = sum(jnp.sum(jnp.abs(v)) for v in (dyn.B @ tau, dyn.C @ z, dyn.D, Q @ zdot_ref))
+    size = sum(jnp.sum(jnp.abs(v)) for v in terms)
     floor = jnp.finfo(e_z.dtype).eps * jnp.sum(jnp.abs(e_z)) * size
     return vdot, -e_z @ (controller.gains.Kd * e_z), floor
 
 
+def lyapunov_terms_plant(
+    loop: ClosedLoop,
+    t: jax.Array,
+    q: jax.Array,
+    z: jax.Array,
+    u: jax.Array,
+    tau: jax.Array,
+    force: jax.Array,
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """:func:`lyapunov_terms` when the plant is not the controller's model.
+
+    ``V = 1/2 e_z^T Q_m e_z`` with the model's ``Q_m``; ``edot_z = zdot - zdot_ref^true``
+    with the plant's acceleration under ``tau`` and ``force`` and the rate of ``z_ref``
+    along the plant's motion. The identity ``Vdot = -e_z^T K_d e_z`` no longer holds; the
+    residual measures what the model error does to the velocity loop.
+    """
+    controller, plant = loop.controller, loop.plant
+    m = controller.model
+    tangent = (mv(G_f(plant.model, q), z), controller.reference.udot(t), jnp.ones_like(t))
+    (zr, _), (zrd_true, _) = jax.jvp(controller.z_ref, (q, u, t), tangent)
+    _, zdot = plant.rhs(q, z, tau, force)
+    Q, qdot_star = jax.jvp(lambda qq: reduced_mass_matrix(m, qq), (q,), (tangent[0],))
+    e_z = z - zr
+    q_ezdot = mv(Q, zdot - zrd_true)
+    vdot = e_z @ q_ezdot + 0.5 * e_z @ qdot_star @ e_z
+    floor = jnp.finfo(e_z.dtype).eps * jnp.sum(jnp.abs(e_z)) * jnp.sum(jnp.abs(mv(Q, zdot)))
+    return vdot, -e_z @ (controller.gains.Kd * e_z), floor
+
+
 @eqx.filter_jit
-def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array, taus, zrds):
+def _evaluate(loop: ClosedLoop, forces: ForceSchedule, ts: jax.Array, ys: jax.Array, taus, zrds):
+    controller = loop.controller
+    general = not loop.matched or loop.forced
+
     def one(t, y, tau_given, zrd_given):
-        q, z, u = split_state(controller, y)
+        q, z, u = split_state(controller.model, y)
         if zrd_given is None:
             out = controller.control(t, q, z, u)
         else:
             out = controller.control(t, q, z, u, zdot_ref=zrd_given)
         tau = out.u if tau_given is None else tau_given
-        vdot, target, floor = lyapunov_terms(controller, q, z, tau, out.z_ref, out.zdot_ref)
-        Q = out.dyn[0]
+        if general:
+            force = forces.active_jax(t)
+            vdot, target, floor = lyapunov_terms_plant(loop, t, q, z, u, tau, force)
+        else:
+            vdot, target, floor = lyapunov_terms(controller, q, z, tau, out.z_ref, out.zdot_ref)
+        p, d = out.proj.p, out.proj.d
+        if not loop.same_kinematics:
+            # Where the true end effector is, not where the controller's model puts it.
+            p = loop.plant.model.guidance_point(q)
+            d = mv(out.proj.frame.S.T, p - out.proj.r)
         return {
             "controls": tau,
             "z_ref": out.z_ref,
             "zdot_ref": out.zdot_ref,
-            "d": out.proj.d,
+            "d": d,
             "d_des": out.d_des,
-            "p": out.proj.p,
+            "p": p,
             "r": out.proj.r,
             "S": out.proj.frame.S,
             "rates": out.proj.frame.rates,
@@ -74,7 +125,7 @@ def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array,
             "lyapunov_floor": floor,
             # Spectra are taken in numpy afterwards: batched LAPACK calls inside this
             # vmapped computation are where XLA:CPU hung (every worker idle).
-            "Q_star": Q,
+            "Q_star": reduced_mass_matrix(controller.model, q),
             "L": out.proj.L,
         }
 
@@ -86,7 +137,7 @@ def _evaluate(controller: PathFollowingController, ts: jax.Array, ys: jax.Array,
 CHUNK = 4096
 
 
-def _evaluate_in_chunks(controller, ts, ys, taus, zrds) -> dict[str, np.ndarray]:
+def _evaluate_in_chunks(loop, forces, ts, ys, taus, zrds) -> dict[str, np.ndarray]:
     """Evaluate in fixed-size chunks: one compilation, and no single huge computation.
 
     The last chunk is padded by repeating the last sample. Chunking also sidesteps the
@@ -107,7 +158,8 @@ def _evaluate_in_chunks(controller, ts, ys, taus, zrds) -> dict[str, np.ndarray]
     for i in range(0, n + pad, CHUNK):
         sl = slice(i, i + CHUNK)
         res = _evaluate(
-            controller,
+            loop,
+            forces,
             jnp.asarray(ts_p[sl]),
             jnp.asarray(ys_p[sl]),
             None if taus_p is None else jnp.asarray(taus_p[sl]),
@@ -118,9 +170,18 @@ def _evaluate_in_chunks(controller, ts, ys, taus, zrds) -> dict[str, np.ndarray]
 
 
 def evaluate_outputs(
-    controller: PathFollowingController, raw: RawSolution
+    loop: ClosedLoop, raw: RawSolution, forces: ForceSchedule | None = None
 ) -> dict[str, np.ndarray]:
-    """All trajectory arrays of design.md's contract for the finite part of ``raw``.
+    """Every trajectory array of a run folder for the finite part of ``raw``.
+
+    Parameters
+    ----------
+    loop
+        Plant and controller of the run (:func:`pathfollow.sim.continuous.make_loop`).
+    raw
+        The saved states (and, for the digital controller, the applied torques).
+    forces
+        External forces of the run (default none), for the Lyapunov terms.
 
     Returns
     -------
@@ -135,7 +196,9 @@ def evaluate_outputs(
     ts, ys = raw.ts[:n], raw.ys[:n]
     taus = None if raw.controls is None else raw.controls[:n]
     zrds = None if raw.zdot_ref is None else raw.zdot_ref[:n]
-    out = _evaluate_in_chunks(controller, ts, ys, taus, zrds)
+    controller = loop.controller
+    forces = forces if forces is not None else ForceSchedule.none(controller.model.n_q)
+    out = _evaluate_in_chunks(loop, forces, ts, ys, taus, zrds)
     n_q, n_z = controller.model.n_q, controller.model.n_z
     rates = out.pop("rates")
     out["lambda_min_Q"] = np.linalg.eigvalsh(out.pop("Q_star"))[:, 0]

@@ -1,6 +1,6 @@
 """Figures of one closed-loop run: the equivalents of the paper's Fig. 5-11 and 13-15.
 
-Every ``plot_*`` function takes a trajectory mapping with the arrays of design.md's
+Every ``plot_*`` function takes a trajectory mapping with the arrays of docs/results.md's
 ``trajectory.npz`` and returns a :class:`matplotlib.figure.Figure`; :func:`write_run_figures`
 draws them all and saves each one atomically, so a reader (or a re-run interrupted half
 way) never sees a truncated PNG.
@@ -28,7 +28,16 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from pathfollow.sim.io import atomic_path
+from pathfollow.viz import style
+from pathfollow.viz.robot_drawing import write_snapshot
+from pathfollow.viz.style import (
+    DPI,
+    FRAME_COLORS,
+    label_3d,
+    load_trajectory,
+    run_title,
+    set_3d_box,
+)
 
 __all__ = [
     "RUN_FIGURE_NAMES",
@@ -61,69 +70,13 @@ U_NAMES: tuple[str, ...] = (r"\tau_R", r"\tau_L", r"\tau_1", r"f_2", r"\tau_3")
 U_UNITS: tuple[str, ...] = ("N·m", "N·m", "N·m", "N", "N·m")
 # One colour per component index, the same in every figure.
 COLORS: tuple[str, ...] = ("C0", "C1", "C2", "C3", "C4")
-FRAME_COLORS: tuple[str, ...] = ("tab:red", "tab:green", "tab:blue")
-
-DEFAULT_DPI = 130
 _KNOT_STYLE: dict[str, Any] = {"color": "0.45", "ls": "--", "lw": 0.8, "zorder": 0}
 _APPROACH_STYLE: dict[str, Any] = {"color": "k", "ls": ":", "lw": 1.0, "zorder": 0}
 # Below this |value| the log plots stop: double-precision noise, not a signal.
 _LOG_FLOOR = 1e-16
 
-_REQUIRED: dict[str, tuple[int, ...]] = {
-    "t": (),
-    "q": (6,),
-    "z": (5,),
-    "controls": (5,),
-    "z_ref": (5,),
-    "d": (3,),
-    "d_des": (3,),
-    "path_param": (),
-    "p": (3,),
-    "r": (3,),
-    "S": (3, 3),
-    "curvature": (),
-    "torsion": (),
-}
 
-
-# --------------------------------------------------------------------------- input
-
-
-def load_trajectory(traj: Mapping[str, Any]) -> dict[str, np.ndarray]:
-    """Check and convert a trajectory mapping to float arrays.
-
-    Parameters
-    ----------
-    traj : Mapping[str, array_like]
-        The arrays of ``trajectory.npz`` (a dict or an open ``np.load`` file). Extra keys
-        are kept as they are.
-
-    Returns
-    -------
-    dict[str, numpy.ndarray]
-        The required arrays as float64, all with the same first dimension N >= 1.
-
-    Raises
-    ------
-    ValueError
-        When an array is missing or has the wrong shape.
-    """
-    out: dict[str, np.ndarray] = {}
-    missing = [k for k in _REQUIRED if k not in traj]
-    if missing:
-        raise ValueError(f"trajectory is missing arrays: {', '.join(missing)}")
-    n = int(np.asarray(traj["t"]).shape[0]) if np.ndim(traj["t"]) == 1 else -1
-    if n < 1:
-        raise ValueError("trajectory 't' must be a non-empty 1-D array")
-    for key, tail in _REQUIRED.items():
-        arr = np.asarray(traj[key], dtype=float)
-        if arr.shape != (n, *tail):
-            raise ValueError(f"trajectory '{key}' has shape {arr.shape}, expected {(n, *tail)}")
-        out[key] = arr
-    for key in traj:
-        if key not in out:
-            out[key] = np.asarray(traj[key])
-    return out
+# ------------------------------------------------------------------------- labels
 
 
 def _frame_display(frame: str) -> str:
@@ -153,10 +106,6 @@ def frame_rate_labels(frame: str) -> tuple[str, str, str, str]:
 
 
 # ------------------------------------------------------------------------ helpers
-
-
-def _title(scenario_name: str, what: str) -> str:
-    return f"{scenario_name} — {what}" if scenario_name else what
 
 
 def _knots_in_run(knot_times: Sequence[float], t: np.ndarray) -> list[float]:
@@ -221,36 +170,6 @@ def _add_u_axis(ax: Axes, t: np.ndarray, u: np.ndarray) -> None:
         ),
     )
     sec.set_xlabel("path parameter $u$")
-
-
-def _set_3d_box(
-    ax: Any, points: np.ndarray, *, pad: float = 0.05, min_frac: float = 0.2, zoom: float = 1.15
-) -> None:
-    """Limits around ``points`` (M,3) and a box aspect proportional to the data ranges.
-
-    Equal scaling on every axis, except that a nearly flat direction is given at least
-    ``min_frac`` of the largest range so the box is not squashed to a sheet. ``zoom``
-    enlarges the box inside its axes: mplot3d's default leaves wide margins, which a
-    flat scene turns into a band of white above and below.
-    """
-    lo = points.min(axis=0)
-    hi = points.max(axis=0)
-    span = hi - lo
-    big = max(float(span.max()), 1e-3)
-    span = np.maximum(span, min_frac * big)
-    mid = 0.5 * (lo + hi)
-    half = 0.5 * span * (1.0 + 2.0 * pad)
-    ax.set_xlim(mid[0] - half[0], mid[0] + half[0])
-    ax.set_ylim(mid[1] - half[1], mid[1] + half[1])
-    ax.set_zlim(mid[2] - half[2], mid[2] + half[2])
-    ax.set_box_aspect(tuple(half / half.max()), zoom=zoom)
-
-
-def _label_3d(ax: Any) -> None:
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    ax.tick_params(labelsize=8)
 
 
 def _knot_points(
@@ -378,11 +297,11 @@ def plot_path_3d(
             label="knots",
         )
     floor = np.column_stack([q[:, 0], q[:, 1], np.zeros(len(q))])
-    _set_3d_box(ax, np.concatenate([path, p, floor]))
-    _label_3d(ax)
+    set_3d_box(ax, np.concatenate([path, p, floor]))
+    label_3d(ax)
     ax.view_init(elev=28, azim=-58)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
-    ax.set_title(_title(scenario_name, "desired and performed path"))
+    ax.set_title(run_title(scenario_name, "desired and performed path"))
     return fig
 
 
@@ -444,11 +363,13 @@ def plot_frames(
         Line2D([], [], color=c, lw=2, label=n) for c, n in zip(FRAME_COLORS, names, strict=True)
     ]
     ax.legend(handles=handles, loc="upper left", fontsize=9)
-    _set_3d_box(ax, np.concatenate([path, r, r[idx] + length, r[idx] - length]))
-    _label_3d(ax)
+    set_3d_box(ax, np.concatenate([path, r, r[idx] + length, r[idx] - length]))
+    label_3d(ax)
     ax.view_init(elev=28, azim=-58)
     ax.set_title(
-        _title(scenario_name, f"{_frame_display(frame)} frame along the path ({len(idx)} stations)")
+        run_title(
+            scenario_name, f"{_frame_display(frame)} frame along the path ({len(idx)} stations)"
+        )
     )
     return fig
 
@@ -501,7 +422,7 @@ def plot_curvature_torsion(
     if t.size > 1:
         ax_b.set_xlim(t[0], t[-1])
     fig.suptitle(
-        _title(
+        run_title(
             scenario_name, f"geometric parameters along the path ({_frame_display(frame)} frame)"
         )
     )
@@ -574,7 +495,7 @@ def plot_reference(
     ax_j.set_xlabel("time $t$ [s]")
     if t.size > 1:
         ax_j.set_xlim(t[0], t[-1])
-    fig.suptitle(_title(scenario_name, "reference signals"))
+    fig.suptitle(run_title(scenario_name, "reference signals"))
     _show_sparse_samples(fig)
     return fig
 
@@ -665,7 +586,7 @@ def plot_errors(
     )
     axs[1, 1].set_xlabel("time $t$ [s]")
     axs[1, 0].set_xlabel("time $t$ [s]")
-    fig.suptitle(_title(scenario_name, "control errors"))
+    fig.suptitle(run_title(scenario_name, "control errors"))
     _show_sparse_samples(fig)
     return fig
 
@@ -730,7 +651,7 @@ def plot_controls(
     ax_f.set_xlabel("time $t$ [s]")
     if t.size > 1:
         ax_f.set_xlim(t[0], t[-1])
-    fig.suptitle(_title(scenario_name, "control signals $u$"))
+    fig.suptitle(run_title(scenario_name, "control signals $u$"))
     _show_sparse_samples(fig)
     return fig
 
@@ -780,7 +701,7 @@ def plot_controls_knots(
         ax = fig.add_subplot()
         ax.text(0.5, 0.5, "the path has no interior knots", ha="center", va="center")
         ax.set_axis_off()
-        fig.suptitle(_title(scenario_name, "controls at the knots"))
+        fig.suptitle(run_title(scenario_name, "controls at the knots"))
         return fig
     grid = fig.add_gridspec(nrows, ncols)
     torque_idx = (0, 1, 2, 4)
@@ -833,7 +754,7 @@ def plot_controls_knots(
         for j in range(5)
     ] + [Line2D([], [], label="knot", **_KNOT_STYLE)]
     fig.legend(handles=handles, loc="outside right center", fontsize=8)
-    fig.suptitle(_title(scenario_name, f"controls around the knots (±{window_s:g} s)"))
+    fig.suptitle(run_title(scenario_name, f"controls around the knots (±{window_s:g} s)"))
     _show_sparse_samples(fig)
     return fig
 
@@ -841,19 +762,16 @@ def plot_controls_knots(
 # ------------------------------------------------------------------------- saving
 
 
-def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float = DEFAULT_DPI) -> Path:
-    """Save a figure atomically: to a temporary file in the same directory, then rename.
-
-    The destination is replaced only once the new file is complete; on any error the
-    temporary file is removed and an existing destination is left untouched. The figure
-    is cleared afterwards to free its memory.
+def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float = DPI) -> Path:
+    """Save a run figure atomically, its margins trimmed (``style.save_figure(tight=True)``).
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
-        The figure.
+        The figure; cleared afterwards to free its memory.
     path : path-like
-        Destination; its suffix selects the format (``.png`` by default).
+        Destination; its suffix selects the format (``.png`` by default). Replaced only
+        once the new file is complete.
     dpi : float
         Resolution.
 
@@ -862,16 +780,7 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float = DEFAU
     pathlib.Path
         The destination.
     """
-    path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    try:
-        with atomic_path(path, suffix=path.suffix) as tmp:
-            # "tight" trims the white margins mplot3d leaves and takes back in the 3D
-            # axis labels that a zoomed box pushes past the figure's edge.
-            fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
-    finally:
-        fig.clear()
-    return path
+    return style.save_figure(fig, path, dpi, tight=True)
 
 
 def write_run_figures(
@@ -887,7 +796,7 @@ def write_run_figures(
     path_u: np.ndarray | None = None,
     params: Any = None,
     snapshots: bool = True,
-    dpi: float = DEFAULT_DPI,
+    dpi: float = DPI,
 ) -> list[Path]:
     """Write every figure of one run into ``out_dir``.
 
@@ -914,7 +823,7 @@ def write_run_figures(
         Parameter values of ``path_xyz`` (knots beyond a partial run still get marked).
     params : dataclass, mapping or None
         Robot parameters for ``robot-snapshots.png`` (see
-        :class:`pathfollow.viz.animation.RobotShape`); None means the reference robot.
+        :class:`pathfollow.viz.robot_drawing.RobotShape`); None means the reference robot.
     snapshots : bool
         Also write ``robot-snapshots.png`` (the robot at five instants).
     dpi : float
@@ -954,8 +863,6 @@ def write_run_figures(
     }
     written = [save_figure(build(), out / name, dpi=dpi) for name, build in builders.items()]
     if snapshots:
-        from pathfollow.viz.animation import write_snapshot  # animation imports this module
-
         written.append(
             write_snapshot(
                 tr,

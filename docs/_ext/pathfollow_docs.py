@@ -1,0 +1,779 @@
+"""Reference pages generated from the code at build time, so they cannot drift from it.
+
+Each ``*_markdown`` function returns one Markdown fragment; :func:`write_generated` writes
+them into ``docs/_generated/`` (git-ignored), where the hand-written pages ``{include}``
+them. Sphinx calls it through :func:`setup` when the builder starts; the tests call the
+same functions, so what they check is what the site shows.
+
+Generated here:
+
+* the scenario reference, by walking the pydantic schema
+  (:class:`pathfollow.scenario.Scenario` and every model nested in it, found generically,
+  so a new section appears without touching this file);
+* the robot parameter tables, from each registered robot's parameter dataclass;
+* the command-line reference, from the typer application's click commands;
+* the results contract: ``trajectory.npz``/``.csv`` arrays and the run figures.
+
+What the code does not say (a field's meaning when it has no ``description``, units,
+shapes) is written here, in tables keyed by name; the tests fail when a key of the code
+has no entry, or an entry no longer matches a key of the code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import math
+import re
+import types
+import typing
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, get_args, get_origin
+
+import annotated_types
+from pydantic import BaseModel
+from pydantic.fields import FieldInfo
+from pydantic_core import PydanticUndefined
+
+GENERATED_DIR = "_generated"
+
+# ---------------------------------------------------------------------------------------
+# Scenario schema
+# ---------------------------------------------------------------------------------------
+
+#: Meaning and unit of every scenario key that has no ``Field(description=...)``, by
+#: dotted name (``[]`` for the items of a list of tables, ``*`` for the values of a table
+#: of tables). Markdown, MyST math allowed. A ``Field(description=...)`` or
+#: ``json_schema_extra={"unit": ...}`` in the schema takes precedence.
+FIELD_DOCS: dict[str, tuple[str, str]] = {
+    "name": (
+        "",
+        "Name of the scenario; the default result folder is `results/<name>`. A file that "
+        "sets none is named after its file name.",
+    ),
+    "description": ("", "Free text, shown by `pathfollow scenarios`."),
+    "path.control_points": (
+        "m",
+        "Control points $P_0, \\dots, P_r$, each `[x, y]` (a planar path) or `[x, y, z]`; "
+        "at least `degree + 1` of them. The only required key.",
+    ),
+    "path.degree": (
+        "",
+        "Polynomial degree $k$ of the B-spline (the paper's *order*). With simple interior "
+        "knots the path is $C^{k-1}$: $k = 3$ gives $C^2$, $k = 4$ gives $C^3$.",
+    ),
+    "path.domain": (
+        "",
+        "Parameter interval $[a, b]$ of $u$: a clamped knot vector with uniformly spaced "
+        "simple interior knots. With `knots` the domain follows from them (a `domain` given "
+        "as well must agree).",
+    ),
+    "path.knots": (
+        "",
+        "An explicit knot vector instead of `domain`: non-decreasing, "
+        "`len(control_points) + degree + 1` values, interior multiplicities at most "
+        "`degree` (a knot of multiplicity $m$ leaves $C^{k-m}$ there).",
+    ),
+    "path.frame": (
+        "",
+        "The moving frame the controller works in: `frenet` (needs nonzero curvature "
+        "everywhere; its torsion is continuous only on a $C^3$ path), `bishop` "
+        "(rotation-minimizing: $C^2$ is enough and straight pieces are fine), `planar` "
+        "(2D control points only; signed curvature, no flip at inflections).",
+    ),
+    "path.height": ("m", "Planar paths only: the height $z$ at which the 2D path lies."),
+    "path.bishop_normal": (
+        "",
+        "Bishop frame only: the first normal $N_1$ at the start of the path (projected "
+        "onto the plane normal to $T(a)$). Default: $e_z \\times T(a)$ normalised "
+        "($e_x$ instead of $e_z$ when $T(a)$ is vertical).",
+    ),
+    "robot.model": (
+        "",
+        "The robot model, by its registry name (see [Robots](robots.md)); today `unicycle-rpr`.",
+    ),
+    "robot.params": (
+        "SI",
+        "Overrides of the model's parameters by name, e.g. `{ link3_mass = 2.0 }`; every "
+        "other parameter keeps its default. The names, units and defaults are tabled on the "
+        "[Robots](robots.md) page; an unknown name is an error.",
+    ),
+    "robot.q0": (
+        "m, rad",
+        "Initial generalized coordinates $q$; for `unicycle-rpr` "
+        "$(x, y, \\theta, q_1, q_2, q_3)$ in m, m, rad, rad, m, rad. The default is the "
+        "paper's initial state $(0, 0, \\pi/2, \\pi/4, 1, \\pi/2)$.",
+    ),
+    "robot.z0": (
+        "rad/s, m/s",
+        "Initial auxiliary velocities $z$; for `unicycle-rpr` "
+        "$(\\omega_R, \\omega_L, \\dot q_1, \\dot q_2, \\dot q_3)$. Not set: all zero.",
+    ),
+    "reference.udot": (
+        "1/s",
+        "Constant rate $\\dot u$ at which the frame origin $r(u)$ moves along the path; "
+        "$u(0) = a$ and the run ends when $u$ reaches $b$, at $t = (b - a)/\\dot u$.",
+    ),
+    "reference.offset": (
+        "m",
+        "Desired position $d_d$ of the end effector in the path frame after the approach "
+        "(components along the frame's axes $T$, $N$, $B$ or $T$, $N_1$, $N_2$).",
+    ),
+    "reference.approach.kind": (
+        "",
+        "How $d_d(t)$ moves from $d(0)$, where the robot starts, to `offset`: `quintic` "
+        "blends over `duration` with $\\sigma(x) = 10x^3 - 15x^4 + 6x^5$ (zero velocity and "
+        "acceleration at both ends); `exponential` decays with time constant `duration`.",
+    ),
+    "reference.approach.duration": (
+        "s",
+        "Quintic: the blend time $T_a$. Exponential: the time constant (the approach counts "
+        "as over after 5 of them).",
+    ),
+    "controller.Kk": (
+        "1/s",
+        "Kinematic gain $K_k$ (eq. 26): one number for $K_k = k_k I$, or 3 diagonal values, "
+        "one per path-frame axis. With $z = z_{ref}$ the path error decays as "
+        "$\\dot e_d = -K_k e_d$.",
+    ),
+    "controller.Kd": (
+        "N m s",
+        "Dynamic gain $K_d$ (eq. 27): one number, or one diagonal value per velocity in $z$ "
+        "(5 for `unicycle-rpr`; N s/m for the prismatic joint). It sets the stiffness of "
+        "the loop and the digital sample-time bound $2\\lambda_{min}(Q^*)/k_d$.",
+    ),
+    "controller.zdot_ref": (
+        "",
+        "How $\\dot z_{ref}$ is obtained by a digital controller: `exact` (the total time "
+        "derivative of eq. 26 by automatic differentiation) or `backward-difference` "
+        "($(z_{ref}(t_k) - z_{ref}(t_{k-1}))/T_s$, as a real sampled controller would). The "
+        "continuous controller always uses `exact`.",
+    ),
+    "controller.sample_time": (
+        "s",
+        "$T_s$: 0 for the continuous controller; $> 0$ for a digital controller whose torques "
+        "are held constant over each sample (zero-order hold). Stable only for roughly "
+        "$T_s < 2\\lambda_{min}(Q^*)/k_d$ (about 0.3 ms for the paper's gains); at most "
+        "`1 / simulation.output_rate`.",
+    ),
+    "controller.damping": (
+        "",
+        "Damping $\\mu$ of the pseudo-inverse in eq. 26: 0 is the Moore–Penrose "
+        "$L^T (L L^T)^{-1}$ of the paper; $\\mu > 0$ gives damped least squares "
+        "$L^T (L L^T + \\mu^2 I)^{-1}$, which trades path accuracy for bounded velocities "
+        "near singular poses.",
+    ),
+    "simulation.output_rate": (
+        "Hz",
+        "Samples per second saved in `trajectory.npz` (and the grid of every figure).",
+    ),
+    "simulation.rtol": ("", "Relative tolerance of the adaptive solver (continuous controller)."),
+    "simulation.atol": ("", "Absolute tolerance of the adaptive solver (continuous controller)."),
+    "simulation.solver": (
+        "",
+        "The diffrax method of the continuous controller: `kencarp5/4/3` (IMEX: implicit "
+        "only in the stiff velocity-error part; the default), `kvaerno5/4/3` (fully "
+        "implicit), `tsit5`, `dopri8` (explicit, for comparison: limited by stability).",
+    ),
+    "simulation.max_steps": ("", "Step budget of the solver; exhausting it fails the run."),
+    "simulation.t_end": (
+        "s",
+        "Duration of the run. Not set: the time the frame origin needs to cross the whole "
+        "domain, $(b - a)/\\dot u$. Shorter runs are handy for experiments.",
+    ),
+    "simulation.plant_step": (
+        "s",
+        "Digital controller only: the fixed RK4 step with which the robot is integrated "
+        "between two controller samples.",
+    ),
+    "simulation.max_path_error": (
+        "m",
+        "A run counts as diverged (and stops, keeping its partial trajectory) when "
+        "$\\lVert d - d_d \\rVert$ exceeds this, or the state stops being finite.",
+    ),
+    # The plant when it is not the controller's model (see the method page, "Plant and
+    # model"), and what else a robustness study perturbs.
+    "plant.model": ("", "The simulated robot's model (registry name). Not set: `robot.model`."),
+    "plant.params": (
+        "SI",
+        "The plant's parameters: `[robot.params]` (when the plant is the same model), then "
+        "these overrides. The controller keeps the model of `[robot]`.",
+    ),
+    "plant.payload.mass": (
+        "kg",
+        "A point mass carried at the guidance point that the controller's model does not know.",
+    ),
+    "plant.payload.at": ("", "Where the payload sits."),
+    "disturbances.seed": (
+        "",
+        "Seed of the measurement noise: the same seed draws the same noise, bit for bit.",
+    ),
+    "disturbances.noise_q": (
+        "m, rad",
+        "Standard deviation of the Gaussian noise on the $q$ a digital controller measures: "
+        "one number, or one per coordinate.",
+    ),
+    "disturbances.noise_z": (
+        "rad/s, m/s",
+        "Standard deviation of the Gaussian noise on the measured $z$: one number, or one per "
+        "velocity.",
+    ),
+    "disturbances.delay_samples": (
+        "",
+        "Computation delay of a digital controller: the torque computed at sample $k$ is "
+        "applied from sample $k$ + `delay_samples` on.",
+    ),
+    "disturbances.force[].value": (
+        "N, N m",
+        "A generalized force on the plant, one value per coordinate of $q$ (N for $x$, $y$ "
+        "and the prismatic joint, N m for the angles).",
+    ),
+    "disturbances.force[].start": ("s", "When the force starts acting."),
+    "disturbances.force[].duration": (
+        "s",
+        "How long it acts. Not set: until the end of the run.",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class SchemaField:
+    """One key of the scenario schema, as the reference table shows it."""
+
+    key: str  # dotted documentation key, e.g. "path.degree", "items[].kind"
+    display: str  # as shown: "path.degree", "items[i].kind"
+    type_text: str
+    default_text: str
+    unit: str
+    description: str | None
+    has_table: bool  # its type holds a nested model (documented in its own section)
+
+
+@dataclass(frozen=True)
+class SchemaSection:
+    """One table of the schema: the top level, ``[path]``, ``[reference.approach]``, ..."""
+
+    key: str  # "" for the top level
+    heading: str
+    model: type[BaseModel]
+    fields: tuple[SchemaField, ...]
+
+
+def _models_in(annotation: Any) -> list[type[BaseModel]]:
+    """Every pydantic model class inside an annotation, in order, without repeats."""
+    found: list[type[BaseModel]] = []
+
+    def walk(a: Any) -> None:
+        if isinstance(a, type) and issubclass(a, BaseModel):
+            if a not in found:
+                found.append(a)
+            return
+        for arg in get_args(a):
+            walk(arg)
+
+    walk(annotation)
+    return found
+
+
+def _container_suffix(annotation: Any) -> str:
+    """``[]`` when the models sit in a list (array of tables), ``.*`` in a dict."""
+    origin = get_origin(annotation)
+    if origin is typing.Annotated:
+        return _container_suffix(get_args(annotation)[0])
+    if origin in (typing.Union, types.UnionType):
+        for arg in get_args(annotation):
+            if _models_in(arg):
+                return _container_suffix(arg)
+        return ""
+    if origin in (list, tuple, set, frozenset):
+        return "[]"
+    if origin is dict:
+        return ".*"
+    return ""
+
+
+def _bound_text(meta: Any) -> str | None:
+    pairs = (
+        (annotated_types.Gt, "gt", "> "),
+        (annotated_types.Ge, "ge", "≥ "),
+        (annotated_types.Lt, "lt", "< "),
+        (annotated_types.Le, "le", "≤ "),
+    )
+    for cls, attr, sign in pairs:
+        if isinstance(meta, cls):
+            return f"{sign}{getattr(meta, attr):g}"
+    return None
+
+
+def _constraints(metadata: list[Any] | tuple[Any, ...]) -> list[str]:
+    out: list[str] = []
+    for meta in metadata:
+        if isinstance(meta, FieldInfo):
+            out += _constraints(meta.metadata)
+            continue
+        text = _bound_text(meta)
+        if text:
+            out.append(text)
+        elif isinstance(meta, annotated_types.MinLen):
+            out.append(f"at least {meta.min_length} values")
+        elif isinstance(meta, annotated_types.MaxLen):
+            out.append(f"at most {meta.max_length} values")
+    return out
+
+
+def type_text(annotation: Any, metadata: list[Any] | tuple[Any, ...] = ()) -> str:
+    """A reader's description of a field's type: ``number (> 0)``, ``one of `a`, `b```."""
+    base = _type_core(annotation)
+    bounds = _constraints(metadata)
+    return f"{base} ({', '.join(bounds)})" if bounds else base
+
+
+def _type_core(a: Any) -> str:
+    origin = get_origin(a)
+    args = get_args(a)
+    if origin is typing.Annotated:
+        inner = _type_core(args[0])
+        bounds = _constraints(args[1:])
+        return f"{inner} ({', '.join(bounds)})" if bounds else inner
+    if origin in (typing.Union, types.UnionType):
+        parts = [_type_core(x) for x in args if x is not type(None)]
+        text = " or ".join(dict.fromkeys(parts))
+        return text + (", optional" if type(None) in args else "")
+    if origin is Literal:
+        return "one of " + ", ".join(f"`{v}`" if isinstance(v, str) else f"`{v!r}`" for v in args)
+    if origin is list or origin is set or origin is frozenset:
+        return f"list of {_type_core(args[0])}" if args else "list"
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"list of {_type_core(args[0])}"
+        parts = [_type_core(x) for x in args]
+        if len(set(parts)) == 1:
+            return f"{len(parts)} × {parts[0]}"
+        return "[" + ", ".join(parts) + "]"
+    if origin is dict:
+        return f"table of {_type_core(args[1])}" if len(args) == 2 else "table"
+    if isinstance(a, type) and issubclass(a, BaseModel):
+        return "table"
+    names = {float: "number", int: "integer", str: "string", bool: "boolean"}
+    if a in names:
+        return names[a]
+    if a is Any:
+        return "any"
+    return getattr(a, "__name__", str(a))
+
+
+def _value_text(value: Any) -> str:
+    if isinstance(value, BaseModel):
+        return "(table)"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}" if math.isfinite(value) else str(value)
+    if isinstance(value, int):
+        return f"{value:_}".replace("_", " ") if abs(value) >= 10_000 else str(value)
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_value_text(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_value_text(v)}" for k, v in value.items()) + "}"
+    return str(value)
+
+
+def _default_text(info: FieldInfo) -> str:
+    if info.default_factory is not None:
+        try:
+            value = info.default_factory()  # type: ignore[call-arg]
+        except TypeError:
+            return "(computed)"
+    elif info.default is PydanticUndefined:
+        return "**required**"
+    else:
+        value = info.default
+    if value is None:
+        return "not set"
+    return f"`{_value_text(value)}`"
+
+
+def _doc_key(prefix: str, name: str) -> str:
+    if not prefix:
+        return name
+    return f"{prefix}{name}" if prefix.endswith(("[].", ".*.")) else f"{prefix}.{name}"
+
+
+def _display(key: str) -> str:
+    return key.replace("[]", "[i]").replace(".*.", ".<key>.")
+
+
+def _first_paragraph(doc: str | None) -> str:
+    if not doc:
+        return ""
+    return " ".join(doc.strip().split("\n\n")[0].split())
+
+
+def _rst_literals_to_md(text: str) -> str:
+    """``x`` (reST literal) to `x` (Markdown code)."""
+    return re.sub(r"``([^`]+)``", r"`\1`", text)
+
+
+def _field_description(key: str, info: FieldInfo, models: list[type[BaseModel]]) -> str | None:
+    if info.description:
+        return md_escape(info.description)
+    if key in FIELD_DOCS:
+        return FIELD_DOCS[key][1]
+    if models:
+        # A table: its model's docstring says what it is.
+        text = "; ".join(_rst_literals_to_md(_first_paragraph(m.__doc__)) for m in models)
+        return text or None
+    return None
+
+
+def _field_unit(key: str, info: FieldInfo) -> str:
+    extra = info.json_schema_extra
+    if isinstance(extra, dict) and extra.get("unit"):
+        return str(extra["unit"])
+    return FIELD_DOCS.get(key, ("", ""))[0]
+
+
+def schema_sections(root: type[BaseModel] | None = None) -> list[SchemaSection]:
+    """The schema as sections, depth first: the top level, then each nested table."""
+    if root is None:
+        from pathfollow.scenario import Scenario
+
+        root = Scenario
+    sections: list[SchemaSection] = []
+    seen: set[tuple[str, type]] = set()
+
+    def visit(model: type[BaseModel], prefix: str, heading: str) -> None:
+        if (prefix, model) in seen:
+            return
+        seen.add((prefix, model))
+        fields: list[SchemaField] = []
+        nested: list[tuple[type[BaseModel], str, str]] = []
+        for name, info in model.model_fields.items():
+            key = _doc_key(prefix, name)
+            models = _models_in(info.annotation)
+            fields.append(
+                SchemaField(
+                    key=key,
+                    display=_display(key),
+                    type_text=type_text(info.annotation, info.metadata),
+                    default_text=_default_text(info),
+                    unit=_field_unit(key, info),
+                    description=_field_description(key, info, models),
+                    has_table=bool(models),
+                )
+            )
+            suffix = _container_suffix(info.annotation)
+            for sub in models:
+                sub_prefix = key + ("[]." if suffix == "[]" else ".*." if suffix == ".*" else "")
+                shown = _display(key)
+                head = f"[[{shown}]]" if suffix == "[]" else f"[{shown}]"
+                if len(models) > 1:
+                    head += f" ({sub.__name__})"
+                nested.append((sub, sub_prefix if suffix else key, head))
+        sections.append(SchemaSection(prefix, heading, model, tuple(fields)))
+        for sub, sub_prefix, head in nested:
+            visit(sub, sub_prefix, head)
+
+    visit(root, "", "Top level")
+    return sections
+
+
+def schema_fields(root: type[BaseModel] | None = None) -> Iterator[SchemaField]:
+    """Every key of the schema (the tests check each has a description)."""
+    for section in schema_sections(root):
+        yield from section.fields
+
+
+def md_escape(text: str) -> str:
+    """Plain text for a Markdown table cell: punctuation that Markdown or MyST would read."""
+    text = html.escape(text, quote=False)
+    return re.sub(r"([\\`*_\[\]|$])", r"\\\1", " ".join(text.split()))
+
+
+def _cell(text: str) -> str:
+    # Markdown written here may hold "|" only inside math or code; a table cell needs it
+    # escaped everywhere.
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def scenario_reference_markdown(root: type[BaseModel] | None = None) -> str:
+    """The scenario reference: one table per schema section."""
+    lines: list[str] = []
+    for section in schema_sections(root):
+        lines += ["", f"### `{section.heading}`" if section.key else f"### {section.heading}", ""]
+        intro = (
+            _rst_literals_to_md(_first_paragraph(section.model.__doc__))
+            if section.key
+            else "The keys outside any table, and the tables themselves."
+        )
+        if intro:
+            lines += [intro, ""]
+        lines += [
+            "| key | type | default | unit | meaning |",
+            "|---|---|---|---|---|",
+        ]
+        for f in section.fields:
+            desc = f.description or "**(no description)**"
+            if f.has_table:
+                desc += " See below."
+            lines.append(
+                f"| `{f.display}` | {_cell(f.type_text)} | {_cell(f.default_text)} | "
+                f"{_cell(f.unit)} | {_cell(desc)} |"
+            )
+    return "\n".join(lines).lstrip() + "\n"
+
+
+# ---------------------------------------------------------------------------------------
+# Robots
+# ---------------------------------------------------------------------------------------
+
+_RULES = {"positive": "> 0", "nonnegative": "≥ 0", "finite": "any finite value"}
+# A summary's pointer to the robots page says nothing on that page itself.
+_SELF_POINTER = re.compile(r",? ?docs/[\w-]+[.]md")
+
+
+def robot_params_markdown() -> str:
+    """Per registered robot: its parameters with default, unit, meaning and validity."""
+    from pathfollow.robot.registry import ROBOT_MODELS
+
+    lines: list[str] = []
+    for name, entry in ROBOT_MODELS.items():
+        lines += [
+            f"### `{name}`",
+            "",
+            f"{md_escape(_SELF_POINTER.sub('', entry.summary))}. "
+            "Parameters (`[robot.params]` keys) of "
+            f"`{entry.params_type.__module__}.{entry.params_type.__qualname__}`:",
+            "",
+            "| name | default | unit | meaning | valid |",
+            "|---|---:|---|---|---|",
+        ]
+        defaults = entry.params_type()
+        for f in dataclasses.fields(entry.params_type):
+            meta = f.metadata
+            value = getattr(defaults, f.name)
+            lines.append(
+                f"| `{f.name}` | {value:g} | {md_escape(meta.get('unit', ''))} | "
+                f"{md_escape(meta.get('meaning', ''))} | "
+                f"{_RULES.get(meta.get('rule', 'finite'), meta.get('rule', ''))} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------
+
+
+def cli_reference_markdown() -> str:
+    """Every command of the ``pathfollow`` typer app: usage, help, arguments and options."""
+    import typer.main
+
+    from pathfollow.cli import app
+
+    root = typer.main.get_command(app)
+    root_ctx = root.context_class(root, info_name="pathfollow")
+    lines: list[str] = []
+    for name, command in root.commands.items():
+        if getattr(command, "hidden", False):
+            continue
+        ctx = command.context_class(command, info_name=name, parent=root_ctx)
+        usage = " ".join(command.get_usage(ctx).split()).removeprefix("Usage: ")
+        lines += [
+            f"## `pathfollow {name}`",
+            "",
+            md_escape(command.help or ""),
+            "",
+            "```text",
+            usage,
+            "```",
+            "",
+        ]
+        rows = []
+        for param in command.get_params(ctx):
+            record = param.get_help_record(ctx)
+            if record is None or param.name == "help":
+                continue
+            opts, help_text = record
+            kind = "argument" if param.param_type_name == "argument" else "option"
+            rows.append(f"| `{opts}` | {kind} | {md_escape(help_text)} |")
+        if rows:
+            lines += ["| argument or option | kind | meaning |", "|---|---|---|", *rows, ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# Results
+# ---------------------------------------------------------------------------------------
+
+#: ``trajectory.npz`` arrays: shape, unit when ``sim.io.CSV_UNITS`` has none, meaning.
+#: ``N`` samples; ``n_q``, ``n_z`` are the robot's sizes (6 and 5 for ``unicycle-rpr``).
+TRAJECTORY_DOCS: dict[str, tuple[str, str, str]] = {
+    "t": ("(N,)", "s", "Sample times, `1 / simulation.output_rate` apart."),
+    "q": ("(N, n_q)", "", "Generalized coordinates $q$."),
+    "z": ("(N, n_z)", "", "Auxiliary velocities $z$ (wheel speeds, joint rates)."),
+    "controls": ("(N, n_z)", "", "Inputs $u$ of eq. 27: wheel torques, joint torques/force."),
+    "z_ref": ("(N, n_z)", "", "Reference velocities $z_{ref}$ of the kinematic law (eq. 26)."),
+    "zdot_ref": (
+        "(N, n_z)",
+        "rad/s², m/s²",
+        "$\\dot z_{ref}$ as the controller used it (exact, or the backward difference).",
+    ),
+    "d": ("(N, 3)", "m", "End effector in the path frame, $d = S^T (p - r)$ (eq. 16)."),
+    "d_des": ("(N, 3)", "m", "Desired $d_d(t)$: the approach, then `reference.offset`."),
+    "path_param": ("(N,)", "", "Path parameter $u(t)$ of the frame origin."),
+    "p": ("(N, 3)", "m", "End effector (guidance point) in the world frame."),
+    "r": ("(N, 3)", "m", "Frame origin $r(u)$ on the path."),
+    "S": (
+        "(N, 3, 3)",
+        "–",
+        "The frame's rotation $S(u)$, columns $T$, $N$, $B$ (or $N_1$, $N_2$).",
+    ),
+    "curvature": (
+        "(N,)",
+        "1/m",
+        "Frenet: $\\kappa$; planar: signed $\\kappa$; Bishop: the rate $k_1$.",
+    ),
+    "torsion": ("(N,)", "1/m", "Frenet: $\\tau$; planar: 0; Bishop: the rate $k_2$."),
+    "lyapunov_vdot": (
+        "(N,)",
+        "W",
+        "$\\dot V$ of $V = \\tfrac12 e_z^T Q^* e_z$ (eq. 30), from the plant's equation of "
+        "motion, not from the identity it checks.",
+    ),
+    "lyapunov_target": ("(N,)", "W", "$-e_z^T K_d e_z$, what $\\dot V$ must equal (eq. 31)."),
+    "lyapunov_floor": (
+        "(N,)",
+        "W",
+        "Rounding bound of `lyapunov_vdot`: where the target is below it, float64 cannot "
+        "resolve the identity.",
+    ),
+}
+
+#: The run figures, by file name.
+FIGURE_DOCS: dict[str, str] = {
+    "path-3d.png": "Desired path and the end effector's path in 3D, knots marked "
+    "(the paper's Fig. 5a, 10a).",
+    "frames.png": "The moving frame drawn along the path (Fig. 5b, 10b).",
+    "curvature-torsion.png": "Curvature and torsion (or the Bishop rates) along the run "
+    "(Fig. 8, 11).",
+    "reference.png": "$d_d$ and $z_{ref}$ (Fig. 6, 13).",
+    "errors.png": "Path error $e_d$ and velocity error $e_z$, log scale, with the first "
+    "second in linear scale (Fig. 7, 14).",
+    "controls.png": "The five inputs; off-scale peaks are written in the panel (Fig. 9, 15).",
+    "controls-knots.png": "The inputs zoomed at each knot crossing (Fig. 9b).",
+}
+
+
+def _unit_cell(unit: str) -> str:
+    return ", ".join(dict.fromkeys(u.strip() for u in unit.split("|")))
+
+
+def trajectory_markdown() -> str:
+    """The arrays of ``trajectory.npz`` (and which are columns of ``trajectory.csv``)."""
+    from pathfollow.runner import TRAJECTORY_KEYS
+    from pathfollow.sim.io import CSV_UNITS
+
+    lines = [
+        "| array | shape | unit | in `trajectory.csv` as | meaning |",
+        "|---|---|---|---|---|",
+    ]
+    for key in TRAJECTORY_KEYS:
+        shape, unit, meaning = TRAJECTORY_DOCS.get(key, ("?", "", "**(no description)**"))
+        csv = CSV_UNITS.get(key)
+        if csv is not None:
+            unit = _unit_cell(csv[0])
+            comps = csv[1]
+            cols = ", ".join(f"`{key}_{c}`" if c else f"`{key}`" for c in comps)
+        else:
+            cols = "–"
+        lines.append(f"| `{key}` | {shape} | {_cell(unit)} | {cols} | {_cell(meaning)} |")
+    return "\n".join(lines) + "\n"
+
+
+def figures_markdown() -> str:
+    """The figures ``pathfollow run`` writes into ``figures/``."""
+    from pathfollow.viz.run_figures import RUN_FIGURE_NAMES
+
+    lines = ["| file | what it shows |", "|---|---|"]
+    for name in RUN_FIGURE_NAMES:
+        lines.append(
+            f"| `figures/{name}` | {_cell(FIGURE_DOCS.get(name, '**(no description)**'))} |"
+        )
+    lines.append(
+        "| `figures/robot-snapshots.png` | The robot drawn at five instants along the path "
+        "(Fig. 12). |"
+    )
+    return "\n".join(lines) + "\n"
+
+
+def geometry_csv_markdown() -> str:
+    """The columns of ``pathfollow path``'s ``geometry.csv``."""
+    from pathfollow.cli.path_cmd import CSV_COLUMNS
+
+    return ", ".join(f"`{c}`" for c in CSV_COLUMNS)
+
+
+# ---------------------------------------------------------------------------------------
+# Sphinx
+# ---------------------------------------------------------------------------------------
+
+#: File name in ``_generated/`` -> the function producing it.
+GENERATORS = {
+    "scenario-reference.md": scenario_reference_markdown,
+    "robot-params.md": robot_params_markdown,
+    "cli-reference.md": cli_reference_markdown,
+    "trajectory-arrays.md": trajectory_markdown,
+    "run-figures.md": figures_markdown,
+    "geometry-columns.md": geometry_csv_markdown,
+}
+
+
+def write_generated(docs_dir: Path) -> list[Path]:
+    """Write every generated fragment into ``docs_dir/_generated`` (unchanged files kept).
+
+    Keeping unchanged files untouched keeps Sphinx's incremental build incremental.
+    """
+    out = docs_dir / GENERATED_DIR
+    out.mkdir(exist_ok=True)
+    written = []
+    for name, make in GENERATORS.items():
+        target = out / name
+        text = make()
+        if not target.exists() or target.read_text(encoding="utf-8") != text:
+            target.write_text(text, encoding="utf-8")
+        written.append(target)
+    return written
+
+
+def missing_descriptions() -> list[str]:
+    """Keys of the code that the generated pages would show without a description."""
+    from pathfollow.runner import TRAJECTORY_KEYS
+    from pathfollow.viz.run_figures import RUN_FIGURE_NAMES
+
+    missing = [f"scenario key {f.key}" for f in schema_fields() if not f.description]
+    missing += [f"trajectory array {k}" for k in TRAJECTORY_KEYS if k not in TRAJECTORY_DOCS]
+    missing += [f"figure {n}" for n in RUN_FIGURE_NAMES if n not in FIGURE_DOCS]
+    return missing
+
+
+def _on_builder_inited(app: Any) -> None:
+    from sphinx.util import logging
+
+    logger = logging.getLogger(__name__)
+    write_generated(Path(app.srcdir))
+    # Under -W these warnings fail the build: a new key needs its meaning written down.
+    for what in missing_descriptions():
+        logger.warning(
+            "pathfollow_docs: %s has no description (docs/_ext/pathfollow_docs.py)", what
+        )
+
+
+def setup(app: Any) -> dict[str, Any]:
+    app.connect("builder-inited", _on_builder_inited)
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

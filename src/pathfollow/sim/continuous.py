@@ -1,0 +1,287 @@
+"""The continuous controller's closed loop: an IMEX solve in error coordinates, by segments.
+
+The loop state ``x = (q, e_z, u)`` is integrated by diffrax (KenCarp5 by default):
+explicit in the smooth motion, implicit in the stiff velocity-error modes
+(:mod:`pathfollow.sim.fields`). The host cuts the run at the knot times (where ``z_ref``
+or its derivative is not smooth), at the edges of external forces and at even progress
+cuts; each segment is one call of a compiled solve. Saved states are physical
+``(q, z, u)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pathfollow._jax import require_x64
+from pathfollow.control.controller import PathFollowingController
+from pathfollow.errors import Interrupted
+from pathfollow.sim.disturbances import ForceSchedule
+from pathfollow.sim.fields import (
+    ClosedLoop,
+    acceptable,
+    carry_across,
+    error_coordinates,
+    explicit_part,
+    implicit_part,
+    physical_coordinates,
+)
+from pathfollow.sim.options import ContinuousOptions, SolverSettings
+from pathfollow.sim.plants import ModelPlant, same_kinematics, same_model
+from pathfollow.sim.segments import continuous_solution, run_segments
+from pathfollow.sim.solution import RawSolution
+
+SOLVERS: dict[str, type] = {
+    "kencarp5": diffrax.KenCarp5,
+    "kencarp4": diffrax.KenCarp4,
+    "kencarp3": diffrax.KenCarp3,
+    "kvaerno5": diffrax.Kvaerno5,
+    "kvaerno4": diffrax.Kvaerno4,
+    "kvaerno3": diffrax.Kvaerno3,
+    "tsit5": diffrax.Tsit5,
+    "dopri8": diffrax.Dopri8,
+}
+#: Methods that take the closed loop as explicit + implicit parts (diffrax MultiTerm).
+IMEX_SOLVERS: tuple[str, ...] = ("kencarp5", "kencarp4", "kencarp3")
+
+
+def make_loop(
+    plant: ModelPlant,
+    controller: PathFollowingController,
+    q0: np.ndarray,
+    forces: ForceSchedule | None = None,
+) -> ClosedLoop:
+    """Pair a plant with a controller, deciding which vector field applies.
+
+    The plant is *matched* when it is the controller's own model (same type, structure and
+    parameters): then the exact cancellation of eq. 29 applies and the loop is integrated
+    as before plants existed, bit for bit.
+    """
+    matched = same_model(plant.model, controller.model)
+    same_kin = matched or same_kinematics(plant.model, controller.model, q0)
+    forced = forces is not None and forces.count > 0
+    return ClosedLoop(plant, controller, matched, same_kin, forced)
+
+
+# Jitted so that each is traced once per compilation, however often diffrax calls it
+# while tracing its stages, Jacobian and step-size selection (a several-fold cut in the
+# time to build the program, which the persistent cache does not save).
+_explicit_jit = jax.jit(explicit_part)
+_implicit_jit = jax.jit(implicit_part)
+
+
+def _terms_and_solver(settings: SolverSettings):
+    def explicit(t, x, args):
+        return _explicit_jit(args[0], t, x, args[1])
+
+    def implicit(t, x, args):
+        return _implicit_jit(args[0], t, x)
+
+    def both(t, x, args):
+        return explicit(t, x, args) + implicit(t, x, args)
+
+    solver_cls = SOLVERS[settings.solver]
+    kwargs: dict = {"scan_kind": settings.scan_kind}
+    if issubclass(solver_cls, diffrax.AbstractImplicitSolver):
+        # The chord iteration gets its own tolerance, decoupled from the step's rtol/atol
+        # (diffrax's default, the step tolerance / 100, sits below the rounding noise of
+        # the right-hand side near the arm's stretched pose).
+        kwargs["root_finder"] = diffrax.VeryChord(
+            rtol=settings.newton_rtol, atol=settings.newton_atol
+        )
+    solver = solver_cls(**kwargs)
+    if settings.solver in IMEX_SOLVERS:
+        terms = diffrax.MultiTerm(diffrax.ODETerm(explicit), diffrax.ODETerm(implicit))
+    else:
+        terms = diffrax.ODETerm(both)
+    return terms, solver
+
+
+def _segment_impl(
+    loop: ClosedLoop,
+    x0: jax.Array,
+    t0: jax.Array,
+    t1: jax.Array,
+    ts: jax.Array,
+    force: jax.Array,
+    settings: SolverSettings,
+):
+    """One segment ``[t0, t1]`` in error coordinates.
+
+    Returns the physical states at ``ts`` (inside ``[t0, t1]``), the error state to start
+    the next segment from (after the jump map at ``t1``), a status code (0 ok, 1 event,
+    2 solver failure) and the solver statistics.
+    """
+    controller = loop.controller
+    terms, solver = _terms_and_solver(settings)
+
+    def diverged(t, x, args, **kwargs):
+        return jnp.logical_not(acceptable(args[0].controller, t, x, settings.max_path_error))
+
+    controller_kwargs: dict = {}
+    if not loop.matched and settings.velocity_error_weight != 1.0:
+        n_q, n_z = controller.model.n_q, controller.model.n_z
+        weight = jnp.concatenate(
+            [jnp.ones(n_q), jnp.full(n_z, settings.velocity_error_weight), jnp.ones(1)]
+        )
+
+        def norm(err: jax.Array) -> jax.Array:
+            return jnp.sqrt(jnp.mean((weight * err) ** 2))
+
+        controller_kwargs["norm"] = norm
+    sol = diffrax.diffeqsolve(
+        terms,
+        solver,
+        t0=t0,
+        t1=t1,
+        dt0=None,
+        y0=x0,
+        args=(loop, force),
+        saveat=diffrax.SaveAt(ts=ts, t1=True),
+        stepsize_controller=diffrax.PIDController(
+            rtol=settings.rtol, atol=settings.atol, **controller_kwargs
+        ),
+        event=diffrax.Event(diverged),
+        max_steps=settings.max_steps,
+        throw=False,
+    )
+    xs, x_end = sol.ys[:-1], sol.ys[-1]
+    ys = jax.vmap(lambda t, x: physical_coordinates(controller, t, x))(ts, xs)
+    x_next = carry_across(controller, t1, x_end)
+    code = jnp.where(
+        sol.result == diffrax.RESULTS.successful,
+        0,
+        jnp.where(sol.result == diffrax.RESULTS.event_occurred, 1, 2),
+    )
+    return ys, x_next, code, sol.stats
+
+
+_solve_segment = eqx.filter_jit(_segment_impl)
+
+
+@eqx.filter_jit
+def _solve_segment_batch(loops: ClosedLoop, x0s, t0, t1, ts, forces, settings):
+    return jax.vmap(lambda lp, x, f: _segment_impl(lp, x, t0, t1, ts, f, settings))(
+        loops, x0s, forces
+    )
+
+
+@eqx.filter_jit
+def _to_error(controller: PathFollowingController, y0: jax.Array) -> jax.Array:
+    return error_coordinates(controller, jnp.asarray(0.0), y0)
+
+
+@eqx.filter_jit
+def _to_error_batch(controllers: PathFollowingController, y0s: jax.Array) -> jax.Array:
+    return jax.vmap(lambda c, y: error_coordinates(c, jnp.asarray(0.0), y))(controllers, y0s)
+
+
+def _state(q0, z0, u0) -> jax.Array:
+    return jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
+
+
+def simulate_continuous(
+    plant: ModelPlant,
+    controller: PathFollowingController,
+    q0: np.ndarray,
+    z0: np.ndarray,
+    u0: float,
+    options: ContinuousOptions,
+    forces: ForceSchedule | None = None,
+) -> RawSolution:
+    """Integrate a plant under the continuous controller (exact ``zdot_ref``).
+
+    Parameters
+    ----------
+    plant
+        The simulated robot (``ModelPlant(controller.model)``: the controller's own model).
+    controller
+        The controller, with its own model of the robot.
+    q0 : numpy.ndarray, shape (n_q,)
+    z0 : numpy.ndarray, shape (n_z,)
+    u0 : float
+        Initial path parameter (the domain start).
+    options
+        Output grid, knot times and solver settings.
+    forces
+        External generalized forces on the plant (default none).
+    """
+    require_x64()
+    forces = forces if forces is not None else ForceSchedule.none(controller.model.n_q)
+    loop = make_loop(plant, controller, q0, forces)
+    x0 = _to_error(controller, _state(q0, z0, u0))
+    settings = options.solver
+
+    def solve(x, t0, t1, ts, f):
+        return _solve_segment(loop, x, t0, t1, ts, f, settings)
+
+    try:
+        ys, code, stats = run_segments(solve, x0, options, [forces], None)
+    except Interrupted as exc:
+        ys, _, stats = exc.partial
+        raw = continuous_solution(options.output_times(), ys, 0, stats)
+        exc.partial = raw._replace(status="interrupted", t_fail=exc.t)
+        raise
+    return continuous_solution(options.output_times(), ys, int(code), stats)
+
+
+def simulate_continuous_batch(
+    plants: Sequence[ModelPlant],
+    controllers: Sequence[PathFollowingController],
+    q0s: np.ndarray,
+    z0s: np.ndarray,
+    u0: float,
+    options: ContinuousOptions,
+    forces: Sequence[ForceSchedule] | None = None,
+) -> list[RawSolution]:
+    """Many continuous closed loops at once (``jax.vmap`` over the batch).
+
+    Plants and controllers must share their structure (path shape, frame kind, robot
+    model types, whether plant and model match, force windows count) and may differ in
+    every array: gains, references, initial state, the plant's masses. Each member keeps
+    its own adaptive step size; each segment runs until its last member finishes it.
+
+    Parameters
+    ----------
+    plants, controllers
+        B of each.
+    q0s : numpy.ndarray, shape (B, n_q)
+    z0s : numpy.ndarray, shape (B, n_z)
+    u0 : float
+    options
+        Shared output grid and solver settings.
+    forces
+        B force schedules (default none).
+    """
+    require_x64()
+    n = len(controllers)
+    if forces is None:
+        forces = [ForceSchedule.none(controllers[0].model.n_q)] * n
+    loops = [
+        make_loop(p, c, q, f) for p, c, q, f in zip(plants, controllers, q0s, forces, strict=True)
+    ]
+    flags = {(lp.matched, lp.same_kinematics, lp.forced) for lp in loops}
+    if len(flags) > 1:
+        # One program serves the batch: every member must take the same vector field.
+        same_kin = all(f[1] for f in flags)
+        forced = any(f[2] for f in flags)
+        loops = [ClosedLoop(lp.plant, lp.controller, False, same_kin, forced) for lp in loops]
+    stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *loops)
+    y0s = jnp.stack([_state(q, z, u0) for q, z in zip(q0s, z0s, strict=True)])
+    x0s = _to_error_batch(stacked.controller, y0s)
+    settings = options.solver
+
+    def solve(x, t0, t1, ts, f):
+        return _solve_segment_batch(stacked, x, t0, t1, ts, f, settings)
+
+    ys, codes, stats = run_segments(solve, x0s, options, list(forces), n)
+    ts = options.output_times()
+    return [
+        continuous_solution(ts, ys[i], int(codes[i]), {k: v[i] for k, v in stats.items()})
+        for i in range(n)
+    ]

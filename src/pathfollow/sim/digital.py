@@ -1,0 +1,254 @@
+"""The digital controller's closed loop: sampled law, zero-order hold, a plant between samples.
+
+Every ``Ts`` the controller reads the state (with measurement noise, if any), computes
+the torques (``zdot_ref`` exact or by backward difference) and holds them, after an
+optional computation delay of whole samples, while the plant is integrated by RK4 over
+``Ts``. The path parameter ``u`` and the previous ``z_ref`` are the controller's state.
+
+The host drives the compiled loop in chunks of a few thousand controller samples (well
+under a second each): progress is reported and signals are handled between chunks, and
+the program has no host callback, so it lands in the persistent compilation cache.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pathfollow._jax import require_x64
+from pathfollow.control.controller import PathFollowingController
+from pathfollow.control.laws import backward_difference
+from pathfollow.errors import Interrupted
+from pathfollow.sim.disturbances import ForceSchedule, SensorNoise
+from pathfollow.sim.fields import acceptable
+from pathfollow.sim.interruptible import call
+from pathfollow.sim.options import DigitalOptions
+from pathfollow.sim.plants import ModelPlant
+from pathfollow.sim.progress import report
+from pathfollow.sim.solution import RawSolution, split_state
+
+#: Work per compiled chunk, in controller samples times plant cost (see _chunk_outputs).
+CHUNK_BUDGET = 4096
+
+
+def rk4(f, y: jax.Array, h: jax.Array) -> jax.Array:
+    """One classical Runge-Kutta step of ``y' = f(y)``."""
+    k1 = f(y)
+    k2 = f(y + 0.5 * h * k1)
+    k3 = f(y + 0.5 * h * k2)
+    k4 = f(y + h * k3)
+    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+class DigitalLoop(eqx.Module):
+    """Plant, controller and disturbances of a digital run (arrays; flags static)."""
+
+    plant: ModelPlant
+    controller: PathFollowingController
+    noise: SensorNoise
+    forces: ForceSchedule
+    noisy: bool = eqx.field(static=True)
+    forced: bool = eqx.field(static=True)
+
+
+def _chunk_outputs(per_out: int, n_sub: int) -> int:
+    """Saved samples per chunk: a power of 4 (few compilations), ~CHUNK_BUDGET of work."""
+    cost = per_out * (1 + n_sub) / 2
+    size = 16
+    while size * 4 * cost <= CHUNK_BUDGET and size < 4096:
+        size *= 4
+    return size
+
+
+@eqx.filter_jit
+def _solve_chunk(
+    loop: DigitalLoop,
+    carry: tuple,
+    j0: jax.Array,
+    j_stop: jax.Array,
+    per_out: jax.Array,
+    n_sub: jax.Array,
+    ts_ctrl: jax.Array,
+    width: int,
+    backward: bool,
+    delay: int,
+    max_path_error: float,
+):
+    """Run saved samples ``j0 <= j < min(j_stop, j0 + width)`` from ``carry``."""
+    controller, plant = loop.controller, loop.plant
+    model = controller.model
+    n_z = model.n_z
+
+    def one_sample(k: jax.Array, c: tuple) -> tuple:
+        y, zr_prev, have_prev, ok, t_fail, _tau, _zrd, pending, _meas = c
+        t = k * ts_ctrl
+        q, z, u = split_state(model, y)
+        if loop.noisy:
+            dq, dz = loop.noise.sample(k)
+            q, z = q + dq, z + dz
+        if backward:
+            zr, _ = controller.z_ref(q, u, t)
+            zrd = backward_difference(zr, zr_prev, have_prev, ts_ctrl)
+            tau, _, _ = controller.torques(t, q, z, u, zdot_ref=zrd)
+        else:
+            tau, zr, zrd = controller.torques(t, q, z, u)
+        if delay:
+            applied, pending = pending[0], jnp.concatenate([pending[1:], tau[None]])
+        else:
+            applied = tau
+        force = loop.forces.active_jax(t + 0.5 * ts_ctrl) if loop.forced else None
+        h = ts_ctrl / n_sub
+        udot = controller.reference.udot
+
+        def field(yy: jax.Array, s: jax.Array) -> jax.Array:
+            qq, zz, _ = split_state(model, yy)
+            qd, zd = plant.rhs(qq, zz, applied, force)
+            return jnp.concatenate([qd, zd, udot(s)[None]])
+
+        def sub(i: jax.Array, yy: jax.Array) -> jax.Array:
+            return rk4(lambda v: field(v, t + i * h), yy, h)
+
+        y_next = jax.lax.fori_loop(0, n_sub, sub, y)
+        good = ok & acceptable(controller, t + ts_ctrl, y_next, max_path_error)
+        t_fail = jnp.where(ok & ~good, t + ts_ctrl, t_fail)
+        # Once diverged the state is frozen and the chunk ends.
+        y_next = jnp.where(good, y_next, y)
+        meas = jnp.concatenate([q, z, u[None]])
+        return (y_next, zr, jnp.array(True), good, t_fail, applied, zrd, pending, meas)
+
+    def cond(state: tuple) -> jax.Array:
+        j, c, _ = state
+        return (j < j_stop) & (j < j0 + width) & c[3]
+
+    def body(state: tuple) -> tuple:
+        j, c, bufs = state
+        ys, taus, zrds, meas = bufs
+        y_start = c[0]
+        c = jax.lax.fori_loop(j * per_out, (j + 1) * per_out, one_sample, c)
+        # The state at the start of the saved interval with the torque held there.
+        i = j - j0
+        bufs = (
+            ys.at[i].set(y_start),
+            taus.at[i].set(c[5]),
+            zrds.at[i].set(c[6]),
+            meas.at[i].set(c[8]),
+        )
+        return j + 1, c, bufs
+
+    n_y = carry[0].shape[0]
+    bufs = (
+        jnp.full((width, n_y), jnp.nan),
+        jnp.full((width, n_z), jnp.nan),
+        jnp.full((width, n_z), jnp.nan),
+        jnp.full((width, n_y), jnp.nan),
+    )
+    j, carry, bufs = jax.lax.while_loop(cond, body, (j0, carry, bufs))
+    return j, carry, bufs
+
+
+def simulate_digital(
+    plant: ModelPlant,
+    controller: PathFollowingController,
+    q0: np.ndarray,
+    z0: np.ndarray,
+    u0: float,
+    options: DigitalOptions,
+    noise: SensorNoise | None = None,
+    forces: ForceSchedule | None = None,
+) -> RawSolution:
+    """Integrate a plant under the digital (sampled, zero-order hold) controller.
+
+    The saved sample ``j`` holds the state at ``t_j`` and the torque applied from there on
+    (when several controller samples fall in one saved interval: the last one).
+
+    Parameters
+    ----------
+    plant
+        The simulated robot.
+    controller
+        The controller, with its own model of the robot.
+    q0 : numpy.ndarray, shape (n_q,)
+    z0 : numpy.ndarray, shape (n_z,)
+    u0 : float
+    options
+        Sample time, ``zdot_ref`` mode, delay, output grid.
+    noise
+        Measurement noise (default none).
+    forces
+        External generalized forces on the plant (default none).
+    """
+    require_x64()
+    model = controller.model
+    n_q, n_z = model.n_q, model.n_z
+    noise = noise if noise is not None else SensorNoise.make(np.zeros(n_q), np.zeros(n_z), 0)
+    forces = forces if forces is not None else ForceSchedule.none(n_q)
+    loop = DigitalLoop(plant, controller, noise, forces, noise.active, forces.count > 0)
+    ts_ctrl = float(options.sample_time)
+    per_out = options.samples_per_output()
+    n_sub = options.substeps()
+    ts = options.output_times()
+    n_out = ts.size
+    width = min(_chunk_outputs(per_out, n_sub), n_out)
+    delay = int(options.delay_samples)
+    y0 = jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
+    carry = (
+        y0,
+        jnp.zeros(n_z),
+        jnp.array(False),
+        jnp.array(True),
+        jnp.array(jnp.inf),
+        jnp.zeros(n_z),
+        jnp.zeros(n_z),
+        jnp.zeros((max(delay, 1), n_z)),
+        jnp.zeros_like(y0),
+    )
+    ys = np.full((n_out, y0.size), np.nan)
+    taus = np.full((n_out, n_z), np.nan)
+    zrds = np.full((n_out, n_z), np.nan)
+    meas = np.full((n_out, y0.size), np.nan)
+    j = 0
+    report(0.0)
+    # Sample time and loop counts are traced, so studies over Ts share one compilation.
+    stats = {"samples": round(options.t_end / ts_ctrl), "plant_substeps": n_sub}
+    while j < n_out:
+        try:
+            j_new, carry, (c_ys, c_taus, c_zrds, c_meas) = call(
+                _solve_chunk,
+                loop,
+                carry,
+                jnp.asarray(j),
+                jnp.asarray(n_out),
+                jnp.asarray(per_out),
+                jnp.asarray(n_sub),
+                jnp.asarray(ts_ctrl),
+                width,
+                options.zdot_ref == "backward-difference",
+                delay,
+                options.max_path_error,
+            )
+        except Interrupted as exc:
+            exc.t = float(ts[j]) if j < n_out else float(ts[-1])
+            kept = meas if noise.active else None
+            exc.partial = RawSolution(ts, ys, taus, zrds, "interrupted", exc.t, stats, kept)
+            raise
+        j_new = int(j_new)
+        k = j_new - j
+        ys[j:j_new], taus[j:j_new] = np.asarray(c_ys)[:k], np.asarray(c_taus)[:k]
+        zrds[j:j_new], meas[j:j_new] = np.asarray(c_zrds)[:k], np.asarray(c_meas)[:k]
+        j = j_new
+        report(j / n_out)
+        if not bool(carry[3]):
+            break
+    ok = bool(carry[3])
+    return RawSolution(
+        ts,
+        ys,
+        taus,
+        zrds,
+        "completed" if ok else "diverged",
+        None if ok else float(carry[4]),
+        stats,
+        meas if noise.active else None,
+    )

@@ -1,0 +1,261 @@
+"""Plants apart from the controller's model: the mismatched loop against independent routes.
+
+* the explicit + implicit split in error coordinates equals the literal law (eq. 27) plus
+  the plant's literal equation of motion (eq. 14), mapped through the coordinates;
+* the integrated mismatched loop equals scipy's Radau on that literal physical form;
+* the digital loop equals a host loop of :class:`RealTimeController` steps and RK4 steps
+  of the literal plant, with a delay and an external force;
+* the payload equals an extra body in the body-based description.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from tests.oracles import literal_closed_loop_rhs, literal_plant
+from tests.sim.conftest import short_scenario
+
+from pathfollow.control.realtime import RealTimeController
+from pathfollow.errors import InputError
+from pathfollow.robot import (
+    UnicycleRPR,
+    UnicycleRPRParams,
+    gravity_vector,
+    mass_matrix,
+    unicycle_rpr,
+)
+from pathfollow.robot.payload import with_payload
+from pathfollow.runner import prepare
+from pathfollow.scenario import scenario_from_mapping
+from pathfollow.sim.continuous import make_loop, simulate_continuous
+from pathfollow.sim.digital import rk4, simulate_digital
+from pathfollow.sim.disturbances import ForceSchedule
+from pathfollow.sim.fields import error_coordinates, explicit_part, implicit_part
+from pathfollow.sim.options import DigitalOptions
+
+MISMATCH = {"link3_mass": 2.25, "platform_mass": 36.0}
+
+
+def _setup(t_end=0.3, plant=None, **changes):
+    data = short_scenario(t_end=t_end, **changes)
+    if plant is not None:
+        data["plant"] = plant
+    return prepare(scenario_from_mapping(data))
+
+
+def _states(setup, n, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        q = setup.q0 + rng.normal(scale=0.2, size=6)
+        z = rng.normal(scale=0.3, size=5)
+        u = rng.uniform(*setup.path.domain)
+        out.append((rng.uniform(0.0, 8.0), jnp.asarray(np.concatenate([q, z, [u]]))))
+    return out
+
+
+def test_no_plant_table_or_equal_parameters_take_the_matched_loop():
+    base = _setup()
+    assert make_loop(base.plant, base.controller, base.q0).matched
+    same = _setup(plant={"params": {"link3_mass": 1.5}})  # the robot's own value
+    assert make_loop(same.plant, same.controller, same.q0).matched
+    heavy = _setup(plant={"params": MISMATCH})
+    loop = make_loop(heavy.plant, heavy.controller, heavy.q0)
+    assert not loop.matched and loop.same_kinematics
+    wheel = _setup(plant={"params": {"wheel_radius": 0.105}})
+    assert not make_loop(wheel.plant, wheel.controller, wheel.q0).same_kinematics
+
+
+@pytest.mark.parametrize(
+    "plant",
+    [
+        {"params": MISMATCH},
+        {"payload": {"mass": 1.0}},
+        {"params": {"wheel_radius": 0.105, "half_track": 0.29, "link3_length": 0.82}},
+    ],
+    ids=["masses", "payload", "kinematics"],
+)
+def test_mismatched_split_is_the_literal_loop_in_error_coordinates(plant):
+    """x' = (q', z' - d/dt z_ref, u') with z' from the literal law and the plant's eq. 14."""
+    setup = _setup(plant=plant)
+    c, pm = setup.controller, setup.plant.model
+    forces = ForceSchedule(np.array([[3.0, -2.0, 0.5, 0.4, -5.0, 0.7]]), np.zeros(1), np.ones(1))
+    loop = make_loop(setup.plant, c, setup.q0, forces)
+    f = jnp.asarray(forces.values[0])
+
+    @eqx.filter_jit
+    def both(loop, t, y):
+        ydot = literal_closed_loop_rhs(pm, c, t, y, f)
+        x, chain = jax.jvp(lambda yy, tt: error_coordinates(c, tt, yy), (y, t), (ydot, 1.0))
+        return chain, explicit_part(loop, t, x, f) + implicit_part(loop, t, x)
+
+    for t, y in _states(setup, 6):
+        chain, split = both(loop, jnp.asarray(t), y)
+        scale = 1.0 + np.abs(np.asarray(chain))
+        np.testing.assert_array_less(np.abs(np.asarray(split - chain)) / scale, 1e-9)
+
+
+def test_mismatched_loop_matches_radau_on_the_literal_physical_form():
+    """paper-k4 with link 3 at 2.25 kg and the platform at 36 kg: KenCarp5 vs scipy Radau."""
+    setup = _setup(t_end=0.4, plant={"params": MISMATCH})
+    c, pm, opts = setup.controller, setup.plant.model, setup.options
+    # Tight and unweighted: the two formulations must converge to one solution.
+    tight = dataclasses.replace(opts.solver, rtol=1e-10, atol=1e-12, velocity_error_weight=1.0)
+    opts = dataclasses.replace(opts, solver=tight)
+    raw = simulate_continuous(setup.plant, c, setup.q0, setup.z0, setup.u0, opts)
+    assert raw.status == "completed"
+    f = jax.jit(lambda t, y: literal_closed_loop_rhs(pm, c, t, y))
+    jac = jax.jit(jax.jacfwd(lambda t, y: literal_closed_loop_rhs(pm, c, t, y), argnums=1))
+    ref = solve_ivp(
+        lambda t, y: np.asarray(f(t, jnp.asarray(y))),
+        (0.0, opts.t_end),
+        np.concatenate([setup.q0, setup.z0, [setup.u0]]),
+        method="Radau",
+        t_eval=raw.ts,
+        rtol=1e-10,
+        atol=1e-12,
+        jac=lambda t, y: np.asarray(jac(t, jnp.asarray(y))),
+    )
+    assert ref.success
+    np.testing.assert_allclose(raw.ys[:, :6], ref.y.T[:, :6], rtol=0, atol=1e-8)
+    z_scale = max(1.0, np.abs(ref.y.T[:, 6:11]).max())
+    assert np.abs(raw.ys[:, 6:11] - ref.y.T[:, 6:11]).max() <= 1e-7 * z_scale
+    # The model error is visible: the plant is not the model.
+    matched = simulate_continuous(
+        prepare(scenario_from_mapping(short_scenario(t_end=0.4))).plant,
+        c,
+        setup.q0,
+        setup.z0,
+        setup.u0,
+        opts,
+    )
+    assert np.abs(matched.ys[:, :6] - raw.ys[:, :6]).max() > 1e-5
+
+
+def test_digital_loop_equals_realtime_controller_steps_on_the_literal_plant():
+    """ZOH + backward difference + one-sample delay + a force, 150 samples at 0.1 ms."""
+    ts, n = 1e-4, 150
+    setup = _setup(plant={"params": MISMATCH})
+    c, pm = setup.controller, setup.plant.model
+    forces = ForceSchedule(
+        np.array([[0.0, 0.0, 0.0, 0.5, -4.0, 0.3]]), np.array([0.005]), np.array([0.01])
+    )
+    opts = DigitalOptions(
+        t_end=n * ts,
+        sample_time=ts,
+        output_rate=1.0 / ts,
+        zdot_ref="backward-difference",
+        plant_step=ts,
+        delay_samples=1,
+    )
+    raw = simulate_digital(setup.plant, c, setup.q0, setup.z0, setup.u0, opts, forces=forces)
+    assert raw.status == "completed"
+
+    rt = RealTimeController(c, "backward-difference", ts)
+    step = jax.jit(
+        lambda y, tau, f, t: rk4(
+            lambda v: jnp.concatenate(
+                [*literal_plant(pm, v[:6], v[6:11], tau, f), c.reference.udot(t)[None]]
+            ),
+            y,
+            ts,
+        )
+    )
+    y = np.concatenate([setup.q0, setup.z0, [setup.u0]])
+    pending = np.zeros(5)
+    for k in range(raw.ts.size):
+        t = k * ts
+        np.testing.assert_allclose(raw.ys[k], y, rtol=0, atol=1e-9)
+        tau = rt.step(y[:6], y[6:11], y[11], t)
+        applied, pending = pending, tau
+        np.testing.assert_allclose(raw.controls[k], applied, rtol=0, atol=1e-8)
+        f = forces.active(t + 0.5 * ts)
+        y = np.asarray(step(jnp.asarray(y), jnp.asarray(applied), jnp.asarray(f), t))
+
+
+def test_measurement_noise_is_seeded_and_has_the_given_spread():
+    def run(seed):
+        data = short_scenario(t_end=0.2)
+        data["controller"]["sample_time"] = 1e-4
+        data["simulation"]["output_rate"] = 1e4
+        data["disturbances"] = {"seed": seed, "noise_q": 1e-4, "noise_z": [1e-3] * 5}
+        setup = prepare(scenario_from_mapping(data))
+        return simulate_digital(
+            setup.plant,
+            setup.controller,
+            setup.q0,
+            setup.z0,
+            setup.u0,
+            setup.options,
+            setup.disturbances.noise,
+            setup.disturbances.forces,
+        )
+
+    a, b, other = run(7), run(7), run(8)
+    assert a.ys.tobytes() == b.ys.tobytes() and a.measured.tobytes() == b.measured.tobytes()
+    assert a.ys.tobytes() != other.ys.tobytes()
+    dq = a.measured[:, :6] - a.ys[:, :6]
+    dz = a.measured[:, 6:11] - a.ys[:, 6:11]
+    assert 0.9e-4 < dq.std() < 1.1e-4 and 0.9e-3 < dz.std() < 1.1e-3
+    assert abs(dq.mean()) < 1e-5
+
+
+class _BodyPayload(UnicycleRPR):
+    """The payload as a fifth body of the body-based description (an independent route)."""
+
+    def body_poses(self, q):
+        pos, rot = super().body_poses(q)
+        return (
+            jnp.concatenate([pos, self.guidance_point(q)[None]]),
+            jnp.concatenate([rot, jnp.eye(3)[None]]),
+        )
+
+    def body_inertias(self):
+        masses, inertias = super().body_inertias()
+        return jnp.append(masses, 1.3), jnp.concatenate([inertias, jnp.zeros((1, 3, 3))])
+
+
+def test_payload_equals_an_extra_body():
+    params = UnicycleRPRParams()
+    bodies = _BodyPayload(params)
+    rng = np.random.default_rng(3)
+    # Both the closed-form and the body-based reference robot, with the payload added.
+    for closed_form in (True, False):
+        fast = with_payload(unicycle_rpr(params, closed_form=closed_form), 1.3)
+        for _ in range(4):
+            q = jnp.asarray(rng.normal(size=6))
+            qd = jnp.asarray(rng.normal(size=6))
+            np.testing.assert_allclose(mass_matrix(fast, q), mass_matrix(bodies, q), atol=1e-12)
+            np.testing.assert_allclose(
+                gravity_vector(fast, q), gravity_vector(bodies, q), atol=1e-12
+            )
+            np.testing.assert_allclose(
+                fast.kinetic_energy(q, qd), bodies.kinetic_energy(q, qd), rtol=1e-13
+            )
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"plant": {"paylod": {"mass": 1.0}}}, "plant.paylod"),
+        ({"plant": {"params": {"link3_mas": 2.0}}}, "plant.params.link3_mas"),
+        ({"plant": {"params": {"link3_mass": -1.0}}}, "plant.params.link3_mass"),
+        ({"plant": {"model": "tiago"}}, "plant.model"),
+        ({"plant": {"payload": {"mass": -1.0}}}, "plant.payload.mass"),
+        ({"disturbances": {"noise_q": 1e-3}}, "disturbances.noise_q"),
+        ({"disturbances": {"delay_samples": 1}}, "disturbances.delay_samples"),
+        ({"disturbances": {"force": [{"value": [1.0, 2.0]}]}}, "disturbances.force[0].value"),
+    ],
+)
+def test_bad_plant_and_disturbance_keys_name_the_field(change, field):
+    data = short_scenario()
+    data.update(change)
+    with pytest.raises(InputError) as info:
+        prepare(scenario_from_mapping(data))
+    assert info.value.field == field, str(info.value)
