@@ -177,7 +177,24 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
         "only in the stiff velocity-error part; the default), `kvaerno5/4/3` (fully "
         "implicit), `tsit5`, `dopri8` (explicit, for comparison: limited by stability).",
     ),
-    "simulation.max_steps": ("", "Step budget of the solver; exhausting it fails the run."),
+    "simulation.max_steps": (
+        "",
+        "Step budget of the solver per segment (at most $10^7$); exhausting it fails the run.",
+    ),
+    "simulation.max_samples": (
+        "",
+        "Digital controller only: the most controller samples $t_{end}/T_s$ a run may take "
+        "(default $10^8$, days of work); more is an error before the run starts, so that a "
+        "mistyped `controller.sample_time` cannot start a run of days. Raise it deliberately.",
+    ),
+    "simulation.velocity_error_weight": (
+        "",
+        "Continuous controller with a `[plant]` that is not the model: the weight of the "
+        "velocity error $e_z$ in the step-size controller's error norm (1: like every other "
+        "component). There $e_z$ settles at a steady value instead of decaying, and an $e_z$ "
+        "error reaches the path only divided by $K_k$; the default $10^{-3}$ keeps the "
+        "trajectory within ~$10^{-8}$ of a tight reference at half the steps.",
+    ),
     "simulation.t_end": (
         "s",
         "Duration of the run. Not set: the time the frame origin needs to cross the whole "

@@ -392,6 +392,7 @@ def _options(
             solver=sim.solver,
             max_steps=sim.max_steps,
             max_path_error=sim.max_path_error,
+            velocity_error_weight=sim.velocity_error_weight,
         ),
     )
 

@@ -222,6 +222,7 @@ class SimulationSpec(_Strict):
     # ~400 us a step: 10^7 steps per segment is already over an hour.
     max_steps: StrictInt = Field(200_000, gt=0, le=10_000_000)
     max_samples: StrictInt = Field(100_000_000, gt=0)
+    velocity_error_weight: Annotated[float, Strict(), Field(gt=0, le=1, allow_inf_nan=False)] = 1e-3
     t_end: PositiveFloat | None = None
     plant_step: PositiveFloat = 1e-4
     max_path_error: PositiveFloat = 10.0
