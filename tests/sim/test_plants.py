@@ -101,6 +101,7 @@ def test_mismatched_split_is_the_literal_loop_in_error_coordinates(plant):
         np.testing.assert_array_less(np.abs(np.asarray(split - chain)) / scale, 1e-9)
 
 
+@pytest.mark.slow
 def test_mismatched_loop_matches_radau_on_the_literal_physical_form():
     """paper-k4 with link 3 at 2.25 kg and the platform at 36 kg: KenCarp5 vs scipy Radau."""
     setup = _setup(t_end=0.4, plant={"params": MISMATCH})
@@ -138,6 +139,7 @@ def test_mismatched_loop_matches_radau_on_the_literal_physical_form():
     assert np.abs(matched.ys[:, :6] - raw.ys[:, :6]).max() > 1e-5
 
 
+@pytest.mark.slow
 def test_digital_loop_equals_realtime_controller_steps_on_the_literal_plant():
     """ZOH + backward difference + one-sample delay + a force, 150 samples at 0.1 ms."""
     ts, n = 1e-4, 150
@@ -179,6 +181,7 @@ def test_digital_loop_equals_realtime_controller_steps_on_the_literal_plant():
         y = np.asarray(step(jnp.asarray(y), jnp.asarray(applied), jnp.asarray(f), t))
 
 
+@pytest.mark.slow
 def test_measurement_noise_is_seeded_and_has_the_given_spread():
     def run(seed):
         data = short_scenario(t_end=0.2)
