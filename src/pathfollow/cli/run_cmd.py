@@ -114,10 +114,20 @@ def summary_table(s: dict[str, Any], out: Path) -> Table:
         "wall_time_s",
     ):
         table.add_row(key, _fmt(s[key]))
-    table.add_row(
-        "lyapunov_residual (median, max)",
-        _fmt([s["lyapunov_residual"]["median"], s["lyapunov_residual"]["max"]]),
-    )
+    plant = s.get("plant", {"matches_model": True})
+    if plant.get("matches_model", True) and not plant.get("forces"):
+        table.add_row(
+            "lyapunov_residual (median, max)",
+            _fmt([s["lyapunov_residual"]["median"], s["lyapunov_residual"]["max"]]),
+        )
+    else:
+        # Vdot = -e_z^T K_d e_z holds only when the plant is the model: no residual to show.
+        diff = [f"{k} = {_fmt(v)}" for k, v in plant.get("params", {}).items()]
+        if plant.get("payload_kg"):
+            diff.append(f"payload {_fmt(plant['payload_kg'])} kg")
+        if plant.get("forces"):
+            diff.append(f"{len(plant['forces'])} external force(s)")
+        table.add_row("plant", ", ".join(diff) or "another model")
     table.add_row("solver steps", _fmt(s["solver"].get("num_steps", s["solver"].get("samples"))))
     return table
 
