@@ -66,6 +66,7 @@ NAMES: tuple[str, ...] = (
     "paper_k4_cold_cached",
     "paper_k4_warm",
     "paper_k4_mismatch_warm",
+    "digital_per_sample",
     "batch_256",
 )
 #: name -> (target, unit, how the target reads).
@@ -73,6 +74,8 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     "paper_k4_warm": (1.0, "s", "<= 1 s"),
     # Issue 11: a mismatched plant costs at most twice the matched run (ratio of medians).
     "paper_k4_mismatch_warm": (2.0, "x", "<= 2x paper_k4_warm"),
+    # Issue 18's target; issue 16 asks the chunked, interruptible loop to be no slower.
+    "digital_per_sample": (15.0, "us", "<= 15 us (56 us before issue 16)"),
     "paper_k4_cold": (10.0, "s", "<= 10 s"),
     "paper_k4_cold_cached": (3.0, "s", "<= 3 s"),
     "step_api": (20.0, "us", "<= 20 us"),
@@ -497,7 +500,35 @@ def worker_batch(args: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def worker_digital(args: dict[str, Any]) -> dict[str, Any]:
+    """Warm cost per controller sample of the digital loop: paper-k4 at Ts = 10 us."""
+    from pathfollow import _jax
+    from pathfollow.runner import prepare
+    from pathfollow.scenario import load_scenario, scenario_from_mapping
+    from pathfollow.sim.closed_loop import simulate
+
+    _jax.enable_compilation_cache()
+    data = load_scenario("paper-k4").model_dump(exclude_none=True)
+    data["controller"]["sample_time"] = 1e-5
+    data["simulation"]["t_end"] = float(args["t_end"])
+    setup = prepare(scenario_from_mapping(data))
+    t0 = time.perf_counter()
+    raw = simulate(setup.plant, setup.controller, setup.start, setup.options)
+    out: dict[str, Any] = {"first_s": time.perf_counter() - t0, "status": raw.status}
+    out["samples"] = n = int(raw.stats["samples"])
+    out["per_sample_us"] = []
+    for _ in range(int(args.get("repeats", 3))):
+        if _time_left(args) < 1.5 * out["first_s"]:
+            break
+        t0 = time.perf_counter()
+        simulate(setup.plant, setup.controller, setup.start, setup.options)
+        out["per_sample_us"].append(1e6 * (time.perf_counter() - t0) / n)
+        _emit(out)
+    return out
+
+
 WORKERS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+    "digital": worker_digital,
     "paper-k4": worker_paper_k4,
     "step-api": worker_step_api,
     "geometry": worker_geometry,
@@ -809,6 +840,23 @@ def bench_mismatch(
     return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", ratios, notes, details)}
 
 
+def bench_digital(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """The digital loop's warm cost per controller sample."""
+    t_end = 0.2 if quick else 2.0
+    run, why = run_worker("digital", {"t_end": t_end, "repeats": 1 if quick else 3},
+                          budget.slice(0.3, 45))  # fmt: skip
+    name = "digital_per_sample"
+    if run is None or not run.get("per_sample_us"):
+        why = why or "no warm repeat fitted in the budget"
+        return {name: _entry(name, [], why, {}, why)}
+    notes = (
+        f"paper-k4 at Ts = 10 us over {t_end:g} s ({run['samples']} samples, {run['status']}), "
+        f"plant RK4 one step a sample, exact zdot_ref, in host-driven chunks; first run "
+        f"incl. compile {run['first_s']:.1f} s"
+    )
+    return {name: _entry(name, run["per_sample_us"], notes, run)}
+
+
 def bench_batch(
     budget: Budget, quick: bool, full: dict[str, Any] | None
 ) -> dict[str, dict[str, Any]]:
@@ -1076,6 +1124,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if job == "paper":
                 got, paper = bench_paper(budget, ns.quick, set(wanted))
+            elif job == "digital_per_sample":
+                got = bench_digital(budget, ns.quick)
             elif job == "mismatch":
                 got = bench_mismatch(budget, ns.quick, paper)
             elif job == "batch_256":
@@ -1125,7 +1175,7 @@ def _full_run(paper: dict[str, Any] | None, previous: dict[str, Any]) -> dict[st
 
 def _plan(wanted: list[str]) -> list[str]:
     """The order to run: the quick ones first, the paper processes, the batch last."""
-    plan = [n for n in ("step_api", "geometry_1e6") if n in wanted]
+    plan = [n for n in ("step_api", "geometry_1e6", "digital_per_sample") if n in wanted]
     if {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm"} & set(wanted):
         plan.append("paper")
     if "paper_k4_mismatch_warm" in wanted:
