@@ -72,11 +72,11 @@ def _case_rows(summaries: dict[str, dict[str, Any]]) -> list[str]:
         "low velocity errors",
     )
     row(
-        "max |u| after 1 s (τ_R, τ_L, τ_1, f_2, τ_3)",
+        "max \\|u\\| after 1 s (τ_R, τ_L, τ_1, f_2, τ_3)",
         lambda s: _g(s["max_abs_control_after_1s"]),
         "k=3: unachievable peaks at knots; k=4: achievable",
     )
-    row("max |u| over the run", lambda s: _g(s["max_abs_control"]), "–")
+    row("max \\|u\\| over the run", lambda s: _g(s["max_abs_control"]), "–")
     row("control jump at each knot", lambda s: _g(s["knot_control_jump"]), "k=3: spikes at knots")
     row(
         "Lyapunov residual (median / max)",
