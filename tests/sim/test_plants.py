@@ -21,7 +21,6 @@ from scipy.integrate import solve_ivp
 from tests.oracles import literal_closed_loop_rhs, literal_plant
 from tests.sim.conftest import short_scenario
 
-from pathfollow.control.realtime import RealTimeController
 from pathfollow.errors import InputError
 from pathfollow.robot import (
     UnicycleRPR,
@@ -35,9 +34,11 @@ from pathfollow.runner import prepare
 from pathfollow.scenario import scenario_from_mapping
 from pathfollow.sim.continuous import make_loop, simulate_continuous
 from pathfollow.sim.digital import rk4, simulate_digital
-from pathfollow.sim.disturbances import ForceSchedule
+from pathfollow.sim.disturbances import ForceSchedule, SensorNoise
 from pathfollow.sim.fields import error_coordinates, explicit_part, implicit_part
+from pathfollow.sim.host_loop import RK4HostPlant, simulate_host
 from pathfollow.sim.options import DigitalOptions
+from pathfollow.sim.plants import HostPlant
 
 MISMATCH = {"link3_mass": 2.25, "platform_mass": 36.0}
 
@@ -139,9 +140,34 @@ def test_mismatched_loop_matches_radau_on_the_literal_physical_form():
     assert np.abs(matched.ys[:, :6] - raw.ys[:, :6]).max() > 1e-5
 
 
+class _LiteralHostPlant:
+    """A host-loop plant integrating the literal eq. 14 (every matrix formed) by RK4."""
+
+    def __init__(self, model, n_q=6, n_z=5):
+        self.n_q, self.n_z = n_q, n_z
+        self._step = jax.jit(
+            lambda y, tau, f, h: rk4(
+                lambda v: jnp.concatenate(literal_plant(model, v[:n_q], v[n_q:], tau, f)), y, h
+            )
+        )
+
+    def reset(self, q0, z0):
+        self._y = np.concatenate([q0, z0])
+
+    def state(self):
+        return self._y[: self.n_q].copy(), self._y[self.n_q :].copy()
+
+    def step(self, tau, dt, force=None):
+        f = np.zeros(self.n_q) if force is None else force
+        self._y = np.asarray(self._step(jnp.asarray(self._y), tau, jnp.asarray(f), dt))
+
+
 @pytest.mark.slow
-def test_digital_loop_equals_realtime_controller_steps_on_the_literal_plant():
-    """ZOH + backward difference + one-sample delay + a force, 150 samples at 0.1 ms."""
+def test_digital_loop_equals_the_host_loop_on_the_literal_plant():
+    """Compiled ZOH loop vs the host loop (RealTimeController steps, a literal-plant RK4).
+
+    Backward difference, a one-sample delay and a force window, 150 samples at 0.1 ms.
+    """
     ts, n = 1e-4, 150
     setup = _setup(plant={"params": MISMATCH})
     c, pm = setup.controller, setup.plant.model
@@ -157,28 +183,28 @@ def test_digital_loop_equals_realtime_controller_steps_on_the_literal_plant():
         delay_samples=1,
     )
     raw = simulate_digital(setup.plant, c, setup.q0, setup.z0, setup.u0, opts, forces=forces)
-    assert raw.status == "completed"
-
-    rt = RealTimeController(c, "backward-difference", ts)
-    step = jax.jit(
-        lambda y, tau, f, t: rk4(
-            lambda v: jnp.concatenate(
-                [*literal_plant(pm, v[:6], v[6:11], tau, f), c.reference.udot(t)[None]]
-            ),
-            y,
-            ts,
-        )
+    host = simulate_host(
+        _LiteralHostPlant(pm), c, setup.q0, setup.z0, setup.u0, opts, forces=forces
     )
-    y = np.concatenate([setup.q0, setup.z0, [setup.u0]])
-    pending = np.zeros(5)
-    for k in range(raw.ts.size):
-        t = k * ts
-        np.testing.assert_allclose(raw.ys[k], y, rtol=0, atol=1e-9)
-        tau = rt.step(y[:6], y[6:11], y[11], t)
-        applied, pending = pending, tau
-        np.testing.assert_allclose(raw.controls[k], applied, rtol=0, atol=1e-8)
-        f = forces.active(t + 0.5 * ts)
-        y = np.asarray(step(jnp.asarray(y), jnp.asarray(applied), jnp.asarray(f), t))
+    assert raw.status == host.status == "completed"
+    np.testing.assert_allclose(raw.ys, host.ys, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(raw.controls, host.controls, rtol=0, atol=1e-8)
+    assert np.all(raw.controls[0] == 0.0)  # the delay: nothing computed is applied yet
+    assert np.abs(raw.controls[1]).max() > 1.0
+
+
+@pytest.mark.slow
+def test_rk4_host_plant_with_noise_equals_the_compiled_loop():
+    """The reduced model behind the HostPlant interface, seeded noise: the same run."""
+    setup = _setup(plant={"payload": {"mass": 1.0}})
+    opts = DigitalOptions(t_end=0.01, sample_time=1e-4, output_rate=1e4, plant_step=1e-4)
+    noise = SensorNoise.make(np.full(6, 1e-4), np.full(5, 1e-3), seed=3)
+    c, start = setup.controller, (setup.q0, setup.z0, setup.u0)
+    raw = simulate_digital(setup.plant, c, *start, opts, noise=noise)
+    host = simulate_host(RK4HostPlant(setup.plant.model), c, *start, opts, noise=noise)
+    assert isinstance(RK4HostPlant(setup.plant.model), HostPlant)
+    np.testing.assert_allclose(raw.ys, host.ys, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(raw.controls, host.controls, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.slow

@@ -2,10 +2,10 @@
 
 ``simulate(plant, controller, start, options)`` runs the continuous loop
 (:mod:`pathfollow.sim.continuous`) for :class:`~pathfollow.sim.options.ContinuousOptions`
-and the digital one (:mod:`pathfollow.sim.digital`) for
-:class:`~pathfollow.sim.options.DigitalOptions`. The plant is what is simulated, the
-controller keeps its own model; pass ``ModelPlant(controller.model)`` to simulate the
-controller's own model.
+and the digital one (:mod:`pathfollow.sim.digital`, or :mod:`pathfollow.sim.host_loop`
+for a host-loop plant) for :class:`~pathfollow.sim.options.DigitalOptions`. The plant
+is what is simulated, the controller keeps its own model; pass
+``ModelPlant(controller.model)`` to simulate the controller's own model.
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ from pathfollow.errors import InputError
 from pathfollow.sim.continuous import simulate_continuous
 from pathfollow.sim.digital import simulate_digital
 from pathfollow.sim.disturbances import Disturbances
+from pathfollow.sim.host_loop import simulate_host
 from pathfollow.sim.options import ContinuousOptions, DigitalOptions, SimulationOptions
-from pathfollow.sim.plants import ModelPlant
+from pathfollow.sim.plants import HostPlant, ModelPlant
 from pathfollow.sim.solution import RawSolution
 
 
@@ -41,7 +42,7 @@ class Start(NamedTuple):
 
 
 def simulate(
-    plant: ModelPlant,
+    plant: ModelPlant | HostPlant,
     controller: PathFollowingController,
     start: Start,
     options: SimulationOptions,
@@ -52,7 +53,9 @@ def simulate(
     Parameters
     ----------
     plant
-        The simulated robot.
+        The simulated robot: a :class:`ModelPlant` (integrated inside the compiled loops)
+        or a :class:`HostPlant` (stepped from the host; digital controller only, see
+        :mod:`pathfollow.sim.host_loop`).
     controller
         The path-following controller with its own model.
     start
@@ -69,6 +72,14 @@ def simulate(
     """
     dist = disturbances if disturbances is not None else Disturbances(None)  # type: ignore[arg-type]
     q0, z0, u0 = start
+    if isinstance(plant, HostPlant):
+        if not isinstance(options, DigitalOptions):
+            raise InputError(
+                "controller.sample_time",
+                "a host-loop plant is stepped once per controller sample: it needs a "
+                "digital controller (controller.sample_time > 0)",
+            )
+        return simulate_host(plant, controller, q0, z0, u0, options, dist.noise, dist.forces)
     if isinstance(options, DigitalOptions):
         return simulate_digital(plant, controller, q0, z0, u0, options, dist.noise, dist.forces)
     if not isinstance(options, ContinuousOptions):

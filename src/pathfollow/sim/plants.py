@@ -66,8 +66,10 @@ class ModelPlant(eqx.Module):
 class HostPlant(Protocol):
     """A plant stepped from the host, one controller sample at a time.
 
-    The digital loop calls :meth:`reset` once, then per sample reads the state, computes
-    the torques and calls :meth:`step` with them held for ``dt``.
+    :func:`pathfollow.sim.host_loop.simulate_host` calls :meth:`reset` once, then per
+    controller sample reads the state, computes the torques and calls :meth:`step` with
+    them held for ``dt``. :class:`pathfollow.sim.host_loop.RK4HostPlant` is the reduced
+    model behind this interface.
     """
 
     n_q: int
