@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from tests.oracles import literal_closed_loop_rhs, literal_law, literal_plant, matched_physical_rhs
 
-import pathfollow  # noqa: F401  (float64)
+import pathfollow  # noqa: F401  (tests/conftest.py calls configure())
 from pathfollow.robot import G_f, end_effector
 from pathfollow.runner import prepare
 from pathfollow.scenario import load_scenario

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from tests.oracles import literal_law
 
-import pathfollow  # noqa: F401  (float64)
+import pathfollow  # noqa: F401  (tests/conftest.py calls configure())
 from pathfollow.control.realtime import RealTimeController
 from pathfollow.errors import InputError
 from pathfollow.runner import prepare

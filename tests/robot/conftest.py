@@ -9,7 +9,7 @@ import jax
 import numpy as np
 import pytest
 
-import pathfollow  # noqa: F401  (float64)
+import pathfollow  # noqa: F401  (tests/conftest.py calls configure())
 from pathfollow.robot import (
     G_f,
     end_effector,
