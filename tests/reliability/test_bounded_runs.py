@@ -109,6 +109,10 @@ def test_a_long_digital_run_stops_on_a_signal(warm_digital, tmp_path: Path, sign
 def test_a_continuous_run_stops_on_sigint(tmp_path: Path):
     data = copy.deepcopy(LONG_DIGITAL)
     data["controller"]["sample_time"] = 0.0
+    # The path crossed in 1000 s (~10^5 solver steps, half a minute or more of solving),
+    # so that with a warm compilation cache the signal still finds it simulating.
+    data["reference"]["udot"] = 0.02
+    data["simulation"] = {"output_rate": 100.0, "t_end": 1000.0}
     got, err, partial = _interrupt(tmp_path, data, signal.SIGINT, after=8.0)
     # Whether it was still compiling (an empty cache) or already integrating: it stops.
     assert got == 130, err
