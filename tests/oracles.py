@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from scipy.integrate import solve_ivp
 
 from pathfollow.robot import G_f, reduced_dynamics
 from pathfollow.robot.reduction import reduced_coriolis_product, reduced_mass_matrix
@@ -65,6 +67,21 @@ def matched_physical_rhs(controller, t, y):
     return jnp.concatenate([mv(G_f(model, q), z), zdot, controller.reference.udot(t)[None]])
 
 
-def physical_jacobian(fn):
-    """``d fn(t, y) / d y`` by forward mode (for scipy's implicit solvers)."""
-    return jax.jacfwd(fn, argnums=1)
+def radau(rhs, y0, t_end, t_eval, rtol=1e-10, atol=1e-12):
+    """scipy's Radau on ``ydot = rhs(t, y)`` (a JAX function) with its forward-mode Jacobian.
+
+    A different method from a different library: the reference the package's loops are
+    held to. Returns scipy's solution (``success``, ``y`` of shape (n, len(t_eval))).
+    """
+    f = jax.jit(rhs)
+    jac = jax.jit(jax.jacfwd(rhs, argnums=1))
+    return solve_ivp(
+        lambda t, y: np.asarray(f(t, jnp.asarray(y))),
+        (0.0, t_end),
+        np.asarray(y0, dtype=float),
+        method="Radau",
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
+        jac=lambda t, y: np.asarray(jac(t, jnp.asarray(y))),
+    )

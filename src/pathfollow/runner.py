@@ -29,7 +29,7 @@ from pathfollow.control.references import Reference
 from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
-from pathfollow.robot import end_effector, make_robot
+from pathfollow.robot import end_effector, make_robot, robot_entry
 from pathfollow.robot.params import traced
 from pathfollow.robot.payload import with_payload
 from pathfollow.robot.reduction import reduced_mass_matrix
@@ -280,7 +280,7 @@ def prepare(scenario: Scenario) -> Setup:
     knot_times = (knot_params - a) / rs.udot
     plant = _plant(scenario, model)
     disturbances = _disturbances(scenario, model, t_end)
-    options = _options(scenario, t_end, knot_times, disturbances)
+    options = _options(scenario, t_end, knot_times)
     if not lam > 0:
         # A singular reduced inertia (e.g. zero masses and inertias together) makes the
         # dynamic law divide by zero; say so now rather than diverge at t = 0.
@@ -312,7 +312,8 @@ def _plant(scenario: Scenario, model) -> ModelPlant:
     if spec is None:
         return ModelPlant(model)
     name, params = plant_params(scenario.robot, spec)
-    true_model = make_robot(name, params.to_dict())
+    # Validated already: build from the parameters as they are.
+    true_model = robot_entry(name).build(params)
     if true_model.n_q != model.n_q or true_model.n_z != model.n_z:
         raise InputError(
             "plant.model",
@@ -327,25 +328,17 @@ def _plant(scenario: Scenario, model) -> ModelPlant:
 
 def _disturbances(scenario: Scenario, model, t_end: float) -> Disturbances:
     ds, digital = scenario.disturbances, scenario.controller.sample_time > 0
-    forces = []
     for i, f in enumerate(ds.force):
-        where = f"disturbances.force[{i}]"
         if len(f.value) != model.n_q:
             raise InputError(
-                f"{where}.value",
+                f"disturbances.force[{i}].value",
                 f"needs {model.n_q} values (a generalized force per coordinate of q: N for "
                 f"x, y and prismatic joints, N m for angles), got {len(f.value)}",
             )
-        stop = t_end if f.duration is None else f.start + f.duration
-        forces.append((f.value, f.start, stop))
-    schedule = (
-        ForceSchedule(
-            np.array([v for v, _, _ in forces], dtype=float),
-            np.array([a for _, a, _ in forces], dtype=float),
-            np.array([b for _, _, b in forces], dtype=float),
-        )
-        if forces
-        else ForceSchedule.none(model.n_q)
+    schedule = ForceSchedule(
+        np.array([f.value for f in ds.force], dtype=float).reshape(-1, model.n_q),
+        np.array([f.start for f in ds.force], dtype=float),
+        np.array([t_end if f.duration is None else f.start + f.duration for f in ds.force]),
     )
     sigma_q = _vector(ds.noise_q, model.n_q, "disturbances.noise_q")
     sigma_z = _vector(ds.noise_z, model.n_z, "disturbances.noise_z")
@@ -367,9 +360,7 @@ def _disturbances(scenario: Scenario, model, t_end: float) -> Disturbances:
     return Disturbances(schedule, noise)
 
 
-def _options(
-    scenario: Scenario, t_end: float, knot_times: np.ndarray, disturbances: Disturbances
-) -> SimulationOptions:
+def _options(scenario: Scenario, t_end: float, knot_times: np.ndarray) -> SimulationOptions:
     sim, cs, rs = scenario.simulation, scenario.controller, scenario.reference
     if cs.sample_time > 0:
         return DigitalOptions(

@@ -444,9 +444,8 @@ def plant_params(robot: RobotSpec, plant: PlantSpec) -> tuple[str, Any]:
     try:
         return name, entry.params_type.from_mapping(base | dict(plant.params))
     except InputError as exc:
+        # [robot.params] were validated before: the offending key is one of [plant.params].
         field = exc.field.replace("robot.params", "plant.params", 1)
-        if exc.field.startswith("robot.params.") and exc.field[13:] not in plant.params:
-            field = exc.field
         raise InputError(field, exc.message) from None
 
 

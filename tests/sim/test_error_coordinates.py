@@ -13,8 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from tests.oracles import matched_physical_rhs
+from tests.oracles import matched_physical_rhs, radau
 from tests.sim.conftest import short_scenario
 
 from pathfollow.robot.reduction import reduced_mass_matrix
@@ -125,19 +124,8 @@ def test_fast_loop_matches_radau_on_the_physical_form():
     )
     raw = simulate_continuous(setup.plant, c, setup.q0, setup.z0, setup.u0, opts)
     assert raw.status == "completed"
-    f = jax.jit(lambda t, y: matched_physical_rhs(c, t, y))
-    jac = jax.jit(jax.jacfwd(lambda t, y: matched_physical_rhs(c, t, y), argnums=1))
     y0 = np.concatenate([setup.q0, setup.z0, [setup.u0]])
-    ref = solve_ivp(
-        lambda t, y: np.asarray(f(t, jnp.asarray(y))),
-        (0.0, opts.t_end),
-        y0,
-        method="Radau",
-        t_eval=raw.ts,
-        rtol=1e-10,
-        atol=1e-12,
-        jac=lambda t, y: np.asarray(jac(t, jnp.asarray(y))),
-    )
+    ref = radau(lambda t, y: matched_physical_rhs(c, t, y), y0, opts.t_end, raw.ts)
     assert ref.success
     n_q = c.model.n_q
     np.testing.assert_allclose(raw.ys[:, :n_q], ref.y.T[:, :n_q], rtol=0, atol=1e-8)

@@ -17,8 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from tests.oracles import literal_closed_loop_rhs, literal_plant
+from tests.oracles import literal_closed_loop_rhs, literal_plant, radau
 from tests.sim.conftest import short_scenario
 
 from pathfollow.errors import InputError
@@ -112,18 +111,8 @@ def test_mismatched_loop_matches_radau_on_the_literal_physical_form():
     opts = dataclasses.replace(opts, solver=tight)
     raw = simulate_continuous(setup.plant, c, setup.q0, setup.z0, setup.u0, opts)
     assert raw.status == "completed"
-    f = jax.jit(lambda t, y: literal_closed_loop_rhs(pm, c, t, y))
-    jac = jax.jit(jax.jacfwd(lambda t, y: literal_closed_loop_rhs(pm, c, t, y), argnums=1))
-    ref = solve_ivp(
-        lambda t, y: np.asarray(f(t, jnp.asarray(y))),
-        (0.0, opts.t_end),
-        np.concatenate([setup.q0, setup.z0, [setup.u0]]),
-        method="Radau",
-        t_eval=raw.ts,
-        rtol=1e-10,
-        atol=1e-12,
-        jac=lambda t, y: np.asarray(jac(t, jnp.asarray(y))),
-    )
+    y0 = np.concatenate([setup.q0, setup.z0, [setup.u0]])
+    ref = radau(lambda t, y: literal_closed_loop_rhs(pm, c, t, y), y0, opts.t_end, raw.ts)
     assert ref.success
     np.testing.assert_allclose(raw.ys[:, :6], ref.y.T[:, :6], rtol=0, atol=1e-8)
     z_scale = max(1.0, np.abs(ref.y.T[:, 6:11]).max())

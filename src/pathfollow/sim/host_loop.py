@@ -39,6 +39,24 @@ def _rk4_steps(model, q, z, tau, force, h, n):
     return y[: q.size], y[q.size :]
 
 
+# Module-level and taking their pytrees as arguments, so that every run reuses one
+# compilation of each (a lambda closing over the controller would compile per run).
+@eqx.filter_jit
+def _path_error(controller: PathFollowingController, q, u, t) -> jax.Array:
+    proj = controller.z_ref(q, u, t)[1][0]
+    return jnp.linalg.norm(proj.d - controller.reference.d_des(t))
+
+
+@eqx.filter_jit
+def _udot(reference, t) -> jax.Array:
+    return reference.udot(t)
+
+
+@eqx.filter_jit
+def _noise(noise: SensorNoise, k: jax.Array) -> tuple[jax.Array, jax.Array]:
+    return noise.sample(k)
+
+
 class RK4HostPlant:
     """The reduced model of ``model`` as a :class:`HostPlant`: compiled RK4 sub-steps.
 
@@ -109,12 +127,8 @@ def simulate_host(
     ts = options.output_times()
     n_q, n_z = controller.model.n_q, controller.model.n_z
     law = RealTimeController(controller, options.zdot_ref, ts_ctrl)
-    err = jax.jit(lambda q, u, t: jnp.linalg.norm(
-        controller.z_ref(q, u, t)[1][0].d - controller.reference.d_des(t)))  # fmt: skip
     ref = controller.reference
-    udot = jax.jit(lambda t: ref.udot(t))
     noisy = noise is not None and noise.active
-    sample = eqx.filter_jit(lambda nz, kk: nz.sample(kk))
     plant.reset(q0, z0)
     u = float(u0)
     pending = [np.zeros(n_z)] * options.delay_samples
@@ -129,7 +143,8 @@ def simulate_host(
         for j in range(ts.size):
             q, z = plant.state()
             ys[j] = np.concatenate([q, z, [u]])
-            if not np.all(np.isfinite(ys[j])) or float(err(q, u, ts[j])) >= options.max_path_error:
+            bad = not np.all(np.isfinite(ys[j]))
+            if bad or float(_path_error(controller, q, u, ts[j])) >= options.max_path_error:
                 ys[j] = np.nan
                 status, t_fail = "diverged", float(ts[j])
                 break
@@ -137,7 +152,7 @@ def simulate_host(
                 t = k * ts_ctrl
                 q, z = plant.state()
                 if noisy:
-                    dq, dz = sample(noise, jnp.asarray(k))
+                    dq, dz = _noise(noise, jnp.asarray(k))
                     q, z = q + np.asarray(dq), z + np.asarray(dz)
                 tau = law.step(q, z, u, t)
                 if pending:
@@ -146,7 +161,7 @@ def simulate_host(
                 f = forces.active(t + 0.5 * ts_ctrl) if forces is not None else None
                 plant.step(tau, ts_ctrl, f)
                 # The controller's clock, integrated as the compiled loop does.
-                u += sum(h * float(udot(t + i * h)) for i in range(options.substeps()))
+                u += sum(h * float(_udot(ref, t + i * h)) for i in range(options.substeps()))
                 k += 1
             taus[j], zrds[j] = tau, law.zdot_ref
             if j % max(1, ts.size // 100) == 0:

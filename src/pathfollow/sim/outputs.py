@@ -67,20 +67,27 @@ def lyapunov_terms_plant(
     u: jax.Array,
     tau: jax.Array,
     force: jax.Array,
+    z_ref: jax.Array,
+    zdot_ref_true: jax.Array | None = None,
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """:func:`lyapunov_terms` when the plant is not the controller's model.
 
     ``V = 1/2 e_z^T Q_m e_z`` with the model's ``Q_m``; ``edot_z = zdot - zdot_ref^true``
     with the plant's acceleration under ``tau`` and ``force`` and the rate of ``z_ref``
-    along the plant's motion. The identity ``Vdot = -e_z^T K_d e_z`` no longer holds; the
-    residual measures what the model error does to the velocity loop.
+    along the plant's motion (taken here by ``jax.jvp`` unless given: the controller's
+    exact ``zdot_ref`` is that rate when plant and model move alike). The identity
+    ``Vdot = -e_z^T K_d e_z`` no longer holds; the residual measures what the model
+    error does to the velocity loop.
     """
     controller, plant = loop.controller, loop.plant
     m = controller.model
-    tangent = (mv(G_f(plant.model, q), z), controller.reference.udot(t), jnp.ones_like(t))
-    (zr, _), (zrd_true, _) = jax.jvp(controller.z_ref, (q, u, t), tangent)
+    qdot = mv(G_f(plant.model, q), z)
+    if zdot_ref_true is None:
+        tangent = (qdot, controller.reference.udot(t), jnp.ones_like(t))
+        zdot_ref_true = jax.jvp(lambda *a: controller.z_ref(*a)[0], (q, u, t), tangent)[1]
     _, zdot = plant.rhs(q, z, tau, force)
-    Q, qdot_star = jax.jvp(lambda qq: reduced_mass_matrix(m, qq), (q,), (tangent[0],))
+    Q, qdot_star = jax.jvp(lambda qq: reduced_mass_matrix(m, qq), (q,), (qdot,))
+    zr, zrd_true = z_ref, zdot_ref_true
     e_z = z - zr
     q_ezdot = mv(Q, zdot - zrd_true)
     vdot = e_z @ q_ezdot + 0.5 * e_z @ qdot_star @ e_z
@@ -102,7 +109,12 @@ def _evaluate(loop: ClosedLoop, forces: ForceSchedule, ts: jax.Array, ys: jax.Ar
         tau = out.u if tau_given is None else tau_given
         if general:
             force = forces.active_jax(t)
-            vdot, target, floor = lyapunov_terms_plant(loop, t, q, z, u, tau, force)
+            # The exact zdot_ref along the model's motion is the true rate when the two move
+            # alike; a digital controller's backward difference never is.
+            rate = out.zdot_ref if zrd_given is None and loop.same_kinematics else None
+            vdot, target, floor = lyapunov_terms_plant(
+                loop, t, q, z, u, tau, force, out.z_ref, rate
+            )
         else:
             vdot, target, floor = lyapunov_terms(controller, q, z, tau, out.z_ref, out.zdot_ref)
         p, d = out.proj.p, out.proj.d

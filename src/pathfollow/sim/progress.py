@@ -1,9 +1,9 @@
-"""Progress of a compiled run, reported from inside the loop to the host.
+"""Progress of a run, reported by the host between compiled calls.
 
-The compiled loops call :func:`report` through host callbacks (diffrax's progress-meter
-machinery for the continuous run, ``jax.debug.callback`` for the digital one). What the
-host does with it is set by :func:`progress_sink`: by default nothing, in the CLI a rich
-progress bar. The sink is plain Python state, so changing it never recompiles anything.
+The host drivers call :func:`report` after each segment of the continuous loop and each
+chunk of the digital one (no host callbacks inside compiled code, which would keep the
+programs out of the persistent cache). What happens with it is set by
+:func:`progress_sink`: by default nothing, in the CLI a rich progress bar.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator
 
-import diffrax
 import numpy as np
 
 _SINK: list[Callable[[float], None] | None] = [None]
@@ -33,21 +32,3 @@ def progress_sink(sink: Callable[[float], None] | None) -> Iterator[None]:
         yield
     finally:
         _SINK[0] = previous
-
-
-class SinkProgressMeter(diffrax.TextProgressMeter):
-    """diffrax progress meter that reports to :func:`report` instead of printing."""
-
-    @staticmethod
-    def _init_bar() -> list[float]:
-        report(0.0)
-        return [0.0]
-
-    @staticmethod
-    def _step_bar(bar: list[float], progress: float) -> None:
-        bar[0] = float(np.asarray(progress).max())
-        report(bar[0])
-
-    @staticmethod
-    def _close_bar(bar: list[float]) -> None:
-        report(1.0)
