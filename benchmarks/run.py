@@ -67,6 +67,8 @@ NAMES: tuple[str, ...] = (
     "paper_k4_warm",
     "paper_k4_mismatch_warm",
     "digital_per_sample",
+    "tiago_paper_warm",
+    "tiago_mass_matrix",
     "batch_256",
 )
 #: name -> (target, unit, how the target reads).
@@ -81,6 +83,9 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     "step_api": (20.0, "us", "<= 20 us"),
     "geometry_1e6": (None, "s", "<= scipy BSpline nu=0..3"),
     "batch_256": (60.0, "s", "<= 60 s for 256 x 40 s"),
+    # Issue 12: a URDF robot (n_z = 10) through the same loop.
+    "tiago_paper_warm": (10.0, "s", "<= 10 s for TIAGo's 40 s paper path"),
+    "tiago_mass_matrix": (None, "us", "beside Pinocchio's crba"),
 }
 ACCURACY_AFTER_APPROACH = 1e-6  # m, issue 5: accuracy unchanged
 PAPER_T_END = 40.0
@@ -527,7 +532,53 @@ def worker_digital(args: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def worker_mass_matrix(args: dict[str, Any]) -> dict[str, Any]:
+    """One TIAGo mass matrix inside a compiled function, and Pinocchio's crba on the same URDF."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from pathfollow.robot.builtin_urdf import example_robot_data, tiago
+    from pathfollow.robot.reduction import reduced_mass_matrix
+
+    model = tiago()
+    rng = np.random.default_rng(0)
+    n = int(args.get("n", 1000))
+    qs = jnp.asarray(rng.uniform(-1.0, 1.0, (n, model.n_q)))
+    out: dict[str, Any] = {"n": n}
+    # n evaluations in one compiled loop: the per-evaluation cost without dispatch overhead.
+    for name, fn in (("Q", model.mass_matrix), ("Q_star", lambda q: reduced_mass_matrix(model, q))):
+        looped = jax.jit(lambda qs, fn=fn: jax.lax.map(fn, qs))
+        jax.block_until_ready(looped(qs))
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            jax.block_until_ready(looped(qs))
+            times.append(1e6 * (time.perf_counter() - t0) / n)
+        out[f"{name}_us"] = times
+    import pinocchio as pin
+
+    path = str(example_robot_data("tiago_description/robots/tiago_no_hand.urdf"))
+    full = pin.buildModelFromUrdf(path, pin.JointModelPlanar())
+    lock = [full.getJointId(j) for j in ("head_1_joint", "head_2_joint")]
+    pmodel = pin.buildReducedModel(full, lock, pin.neutral(full))
+    data = pmodel.createData()
+    pq = [
+        pin.randomConfiguration(pmodel, -np.ones(pmodel.nq), np.ones(pmodel.nq)) for _ in range(n)
+    ]
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for q in pq:
+            pin.crba(pmodel, data, q)
+        times.append(1e6 * (time.perf_counter() - t0) / n)
+    out["crba_us"] = times
+    out["pinocchio_nv"] = int(pmodel.nv)
+    return out
+
+
 WORKERS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+    "mass-matrix": worker_mass_matrix,
     "digital": worker_digital,
     "paper-k4": worker_paper_k4,
     "step-api": worker_step_api,
@@ -840,6 +891,44 @@ def bench_mismatch(
     return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", ratios, notes, details)}
 
 
+def bench_tiago(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """TIAGo's paper path warm (runner.simulate, 40 s), as paper_k4_warm measures paper-k4."""
+    args = {"t_end": QUICK_T_END if quick else None, "warm_repeats": 1 if quick else 3,
+            "scenario": "tiago-paper-path"}  # fmt: skip
+    run, why = run_worker("paper-k4", args, budget.slice(0.5, 60))
+    name = "tiago_paper_warm"
+    if run is None or not run["warm_s"]:
+        why = why or "no warm repeat fitted in the budget"
+        return {name: _entry(name, [], why, run or {}, why)}
+    solver = run["solver"]
+    err = run["max_path_error_after_approach"]
+    notes = (
+        f"tiago-paper-path (n_z = 10), t_end={run['t_end']} s: runner.simulate incl. outputs, "
+        f"solve alone median {_stats(run['warm_solve_s'])['median']:.2f} s; "
+        f"{solver.get('num_steps')} steps, {run.get('time_per_step_us', 0):.0f} us/step; first "
+        f"run incl. compile {run['timeline_s']['first_simulate']:.1f} s; max|d-d_d| after "
+        f"approach {err:.1e} m"
+    )
+    return {name: _entry(name, run["warm_s"], notes, run, extra_ok=err <= ACCURACY_AFTER_APPROACH)}
+
+
+def bench_mass_matrix(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """TIAGo's Q(q) compiled, beside Pinocchio's crba (C++, one call per configuration)."""
+    run, why = run_worker("mass-matrix", {"n": 200 if quick else 2000}, budget.slice(0.2, 30))
+    name = "tiago_mass_matrix"
+    if run is None or "crba_us" not in run:
+        why = why or "the worker did not finish"
+        return {name: _entry(name, [], why, run or {}, why)}
+    crba = _stats(run["crba_us"])["median"]
+    q_star = _stats(run["Q_star_us"])["median"]
+    notes = (
+        f"TIAGo Q(q) (11 x 11) in a compiled lax.map over {run['n']} configurations; "
+        f"Q* = G_f^T Q G_f + armature {q_star:.1f} us; Pinocchio crba (nv = "
+        f"{run['pinocchio_nv']}, wheels included) {crba:.1f} us per call from Python"
+    )
+    return {name: _entry(name, run["Q_us"], notes, run)}
+
+
 def bench_digital(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
     """The digital loop's warm cost per controller sample."""
     t_end = 0.2 if quick else 2.0
@@ -1128,6 +1217,10 @@ def main(argv: list[str] | None = None) -> int:
                 got = bench_digital(budget, ns.quick)
             elif job == "mismatch":
                 got = bench_mismatch(budget, ns.quick, paper)
+            elif job == "tiago_paper_warm":
+                got = bench_tiago(budget, ns.quick)
+            elif job == "tiago_mass_matrix":
+                got = bench_mass_matrix(budget, ns.quick)
             elif job == "batch_256":
                 got = bench_batch(
                     budget, ns.quick, None if ns.quick else _full_run(paper, previous)
@@ -1180,6 +1273,7 @@ def _plan(wanted: list[str]) -> list[str]:
         plan.append("paper")
     if "paper_k4_mismatch_warm" in wanted:
         plan.append("mismatch")
+    plan += [n for n in ("tiago_mass_matrix", "tiago_paper_warm") if n in wanted]
     if "batch_256" in wanted:
         plan.append("batch_256")
     return plan

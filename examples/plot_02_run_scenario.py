@@ -58,6 +58,7 @@ for col, (name, (setup, result)) in enumerate(runs.items()):
     axes[1, col].set_xlabel("t [s]")
     for ax in axes[:, col]:
         ax.axvline(setup.knot_times[0], color="grey", ls="--", lw=0.8)
-names = [r"$\tau_R$", r"$\tau_L$", r"$\tau_1$", "$f_2$", r"$\tau_3$"]
-fig.legend(axes[0, 0].lines[:5], names, loc="outside upper center", ncols=5)
+# The inputs' names come from the robot's model (``labels``), whichever robot it is.
+names = [f"${name}$" for name in setup.controller.model.labels.u_tex]
+fig.legend(axes[0, 0].lines[: len(names)], names, loc="outside upper center", ncols=len(names))
 plt.show()

@@ -101,7 +101,8 @@ print(f"path error after 1 s: max {error[t >= 1].max():.2e} m")
 
 fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True, layout="constrained")
 z = ys[:, n_q:]
-for i, name in ((0, r"\omega_R"), (1, r"\omega_L")):
+labels = model.labels  # names of z and u, from the model
+for i, name in enumerate(labels.z_tex[: model.n_eta]):
     axes[0].plot(t, z[:, i], color=f"C{i}", label=f"${name}$")
     axes[0].plot(t, z_refs[:, i], color=f"C{i}", ls="--", label=f"${name}$ reference")
 axes[0].set_ylabel("wheel speed [rad/s]")
@@ -111,7 +112,7 @@ axes[1].set_ylabel("inputs [N m, N]")
 # The first few samples absorb the initial velocity error z(0) - z_ref(0) with large
 # torques; the scale leaves them out to show the rest.
 axes[1].set_ylim(np.percentile(taus, [0.5, 99.5]) + np.array([-5.0, 5.0]))
-axes[1].legend([r"$\tau_R$", r"$\tau_L$", r"$\tau_1$", "$f_2$", r"$\tau_3$"], ncols=5)
+axes[1].legend([f"${name}$" for name in labels.u_tex], ncols=len(labels.u_tex))
 axes[2].semilogy(t, np.maximum(error, 1e-12))
 axes[2].set_ylabel(r"$\|d - d_d\|$ [m]")
 axes[2].set_xlabel("t [s]")

@@ -159,3 +159,17 @@ def test_study_links_are_rebased_onto_its_folder(tmp_path: Path) -> None:
     assert f"![knot spikes]({folder}/knot-spikes.png)" in text
     assert f"[table]({folder}/sub/t.md)" in text
     assert "[web](https://example.org/x)" in text
+
+
+def test_the_inputs_are_named_from_the_cases_models(tmp_path: Path) -> None:
+    assert report.unicode_name("tau_R") == "τ_R" and report.unicode_name("f_2") == "f_2"
+    assert report.unicode_name("taurus") == "taurus"
+    summaries = {"paper-k3": _summary("paper-k3"), "paper-k4": _summary("paper-k4")}
+    text = report.render_paper_report(tmp_path, summaries, None, False, 1.0).read_text("utf-8")
+    # Rebuilt from the built-in scenarios: the reference robot's names, as always.
+    assert "| max \\|u\\| after 1 s (τ_R, τ_L, τ_1, f_2, τ_3) |" in text
+    other = {"paper-k3": ("tau_R", "tau_L", "tau_1"), "paper-k4": ("tau_R", "tau_L")}
+    text = report.render_paper_report(
+        tmp_path, summaries, None, False, 1.0, controls=other
+    ).read_text("utf-8")
+    assert "| max \\|u\\| after 1 s (in the order of each robot's u) |" in text

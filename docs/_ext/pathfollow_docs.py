@@ -92,7 +92,41 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
     ),
     "robot.model": (
         "",
-        "The robot model, by its registry name (see [Robots](robots.md)); today `unicycle-rpr`.",
+        "The robot model, by its registry name (see [Robots](robots.md)): `unicycle-rpr` "
+        "(the reference robot), `tiago`, `ur5-on-base`, or `urdf` for your own URDF.",
+    ),
+    "robot.base": (
+        "SI",
+        "URDF robots only (`tiago`, `ur5-on-base`, `urdf`): the differential-drive platform "
+        "and gravity, e.g. `{ mass = 40.0, mount_z = 0.45 }`. For a URDF with its own base "
+        "(wheel joints) only `gravity` may be set. Names and defaults on the "
+        "[Robots](robots.md) page.",
+    ),
+    "robot.urdf": (
+        "",
+        'With `model = "urdf"`: the URDF file, relative to the scenario file. An arm on a '
+        "differential-drive base: the URDF has the base (two wheel joints named `*wheel*right*` "
+        "and `*wheel*left*`, its root link on the floor under the axle midpoint) or is an arm "
+        "only, mounted on the platform of `[robot.base]`.",
+    ),
+    "robot.end_effector": (
+        "",
+        'With `model = "urdf"`: the link whose origin is the guidance point $p(q)$.',
+    ),
+    "robot.actuated": (
+        "",
+        'With `model = "urdf"`: the joints that are coordinates of $q$ (in the URDF\'s '
+        "order whatever the order here). Not set: every movable joint but the wheels.",
+    ),
+    "robot.locked": (
+        "m, rad",
+        'With `model = "urdf"`: values of the movable joints that are not actuated, e.g. '
+        "`{ head_1_joint = 0.3 }`; the others are locked at 0.",
+    ),
+    "robot.wheels": (
+        "",
+        'With `model = "urdf"`: the drive wheels\' joints `[right, left]`, when their names '
+        "do not say it.",
     ),
     "robot.params": (
         "SI",
@@ -558,12 +592,24 @@ def robot_params_markdown() -> str:
     from pathfollow.robot.registry import ROBOT_MODELS
 
     lines: list[str] = []
+    shown: dict[type, str] = {}
     for name, entry in ROBOT_MODELS.items():
+        summary = md_escape(_SELF_POINTER.sub("", entry.summary))
+        if entry.params_type in shown:
+            lines += [
+                f"### `{name}`",
+                "",
+                f"{summary}. Parameters (`[robot.{entry.params_key}]` keys): as "
+                f"`{shown[entry.params_type]}`.",
+                "",
+            ]
+            continue
+        shown[entry.params_type] = name
         lines += [
             f"### `{name}`",
             "",
-            f"{md_escape(_SELF_POINTER.sub('', entry.summary))}. "
-            "Parameters (`[robot.params]` keys) of "
+            f"{summary}. "
+            f"Parameters (`[robot.{entry.params_key}]` keys) of "
             f"`{entry.params_type.__module__}.{entry.params_type.__qualname__}`:",
             "",
             "| name | default | unit | meaning | valid |",
@@ -628,7 +674,7 @@ def cli_reference_markdown() -> str:
 # Results
 # ---------------------------------------------------------------------------------------
 
-#: ``trajectory.npz`` arrays: shape, unit when ``sim.io.CSV_UNITS`` has none, meaning.
+#: ``trajectory.npz`` arrays: shape, unit when ``sim.io.csv_columns`` has none, meaning.
 #: ``N`` samples; ``n_q``, ``n_z`` are the robot's sizes (6 and 5 for ``unicycle-rpr``).
 TRAJECTORY_DOCS: dict[str, tuple[str, str, str]] = {
     "t": ("(N,)", "s", "Sample times, `1 / simulation.output_rate` apart."),
@@ -687,14 +733,18 @@ FIGURE_DOCS: dict[str, str] = {
 }
 
 
-def _unit_cell(unit: str) -> str:
-    return ", ".join(dict.fromkeys(u.strip() for u in unit.split("|")))
+def _unit_cell(units: tuple[str, ...]) -> str:
+    return ", ".join(dict.fromkeys(u.strip() for u in units))
 
 
 def trajectory_markdown() -> str:
     """The arrays of ``trajectory.npz`` (and which are columns of ``trajectory.csv``)."""
+    from pathfollow.robot.reference_robot import LABELS
     from pathfollow.runner import TRAJECTORY_KEYS
-    from pathfollow.sim.io import CSV_UNITS
+    from pathfollow.sim.io import csv_columns
+
+    # The robot's columns are named by its model; the page shows the reference robot's.
+    columns = csv_columns(LABELS)
 
     lines = [
         "| array | shape | unit | in `trajectory.csv` as | meaning |",
@@ -702,7 +752,7 @@ def trajectory_markdown() -> str:
     ]
     for key in TRAJECTORY_KEYS:
         shape, unit, meaning = TRAJECTORY_DOCS.get(key, ("?", "", "**(no description)**"))
-        csv = CSV_UNITS.get(key)
+        csv = columns.get(key)
         if csv is not None:
             unit = _unit_cell(csv[0])
             comps = csv[1]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import urlsplit
@@ -45,7 +45,48 @@ def _g(x: Any, fmt: str = ".3g") -> str:
     return format(v, fmt) if np.isfinite(v) else "–"
 
 
-def _case_rows(summaries: dict[str, dict[str, Any]]) -> list[str]:
+#: Plain names of quantities written with Greek letters in the report (``tau_R`` -> τ_R).
+_GREEK = {"tau": "τ", "omega": "ω", "theta": "θ", "psi": "ψ", "phi": "φ"}
+_GREEK_PREFIX = re.compile(r"^(" + "|".join(_GREEK) + r")(?=_|$)")
+
+
+def unicode_name(name: str) -> str:
+    """A plain label (``model.labels``) as the report writes it: ``"tau_R"`` -> ``"τ_R"``."""
+    return _GREEK_PREFIX.sub(lambda m: _GREEK[m.group(1)], name)
+
+
+def control_names(summaries: Mapping[str, Mapping[str, Any]]) -> dict[str, tuple[str, ...]]:
+    """Each case's input names ``u`` (``model.labels.u``), from the scenario it ran.
+
+    The summaries do not list them; the scenario (a built-in name or a file, the
+    summary's ``scenario``, else the case's name) rebuilds the model that did. Cases whose
+    scenario cannot be loaded are left out.
+    """
+    from pathfollow.errors import PathfollowError
+    from pathfollow.runner import robot_model
+    from pathfollow.scenario import load_scenario
+
+    out: dict[str, tuple[str, ...]] = {}
+    for case, s in summaries.items():
+        try:
+            out[case] = tuple(robot_model(load_scenario(s.get("scenario", case))).labels.u)
+        except (PathfollowError, OSError):
+            continue
+    return out
+
+
+def _control_label(summaries: Mapping[str, Any], controls: Mapping[str, Sequence[str]]) -> str:
+    """``" (τ_R, τ_L, ...)"`` when every case has the same inputs, else a hint at the order."""
+    names = {tuple(controls[c]) for c in summaries if c in controls}
+    if len(names) == 1 and all(c in controls for c in summaries):
+        return " (" + ", ".join(unicode_name(n) for n in names.pop()) + ")"
+    return " (in the order of each robot's u)"
+
+
+def _case_rows(
+    summaries: dict[str, dict[str, Any]], controls: Mapping[str, Sequence[str]] | None = None
+) -> list[str]:
+    controls = control_names(summaries) if controls is None else controls
     head = "| quantity | " + " | ".join(summaries) + " | the paper says |"
     rows = [head, "|" + "---|" * (len(summaries) + 2)]
 
@@ -72,7 +113,7 @@ def _case_rows(summaries: dict[str, dict[str, Any]]) -> list[str]:
         "low velocity errors",
     )
     row(
-        "max \\|u\\| after 1 s (τ_R, τ_L, τ_1, f_2, τ_3)",
+        "max \\|u\\| after 1 s" + _control_label(summaries, controls),
         lambda s: _g(s["max_abs_control_after_1s"]),
         "k=3: unachievable peaks at knots; k=4: achievable",
     )
@@ -165,6 +206,7 @@ def render_paper_report(
     animation: bool,
     wall_time: float,
     robustness: dict[str, Any] | None = None,
+    controls: Mapping[str, Sequence[str]] | None = None,
 ) -> Path:
     """Write ``out/report.md`` from the cases' summaries and the study's result.
 
@@ -184,6 +226,9 @@ def render_paper_report(
     robustness
         What :func:`pathfollow.robustness.robustness_study` returned (its results in
         ``out/`` :data:`ROBUSTNESS_FOLDER`), or None.
+    controls
+        Case name -> the names of its inputs ``u`` (``model.labels.u``), for the tables;
+        default: rebuilt from each case's scenario (:func:`control_names`).
 
     Returns
     -------
@@ -202,7 +247,7 @@ def render_paper_report(
         "",
         "## Headline numbers beside the paper's claims",
         "",
-        *_case_rows(summaries),
+        *_case_rows(summaries, controls),
         "",
         "## What the runs show",
         "",

@@ -29,10 +29,11 @@ from pathfollow.control.references import Reference
 from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
-from pathfollow.robot import end_effector, make_robot, robot_entry
+from pathfollow.robot import MobileManipulator, end_effector, make_robot
 from pathfollow.robot.params import traced
 from pathfollow.robot.payload import with_payload
 from pathfollow.robot.reduction import reduced_mass_matrix
+from pathfollow.robot.registry import build_robot
 from pathfollow.scenario import Scenario, plant_params
 from pathfollow.sim.closed_loop import Start
 from pathfollow.sim.closed_loop import simulate as simulate_loop
@@ -216,6 +217,14 @@ def start_state(framed, model, u0: float, q0: np.ndarray) -> tuple[np.ndarray, n
     return s0.T @ (p0 - r0), p0, lam
 
 
+def robot_model(scenario: Scenario) -> MobileManipulator:
+    """The controller's model of the scenario's robot (``[robot]``), as :func:`prepare`
+    builds it; also what labels and draws the results of a saved run."""
+    return make_robot(
+        scenario.robot.model, scenario.robot.parameters(), scenario.robot.urdf_source()
+    )
+
+
 def prepare(scenario: Scenario) -> Setup:
     """Build path, frame, robot, references and controller; validate their consistency.
 
@@ -236,7 +245,7 @@ def prepare(scenario: Scenario) -> Setup:
 
     check_frame(path, ps.frame)
     framed = make_framed_path(path, ps.frame, ps.bishop_normal)
-    model = make_robot(scenario.robot.model, scenario.robot.params)
+    model = robot_model(scenario)
     q0 = np.asarray(scenario.robot.q0, dtype=float)
     if q0.size != model.n_q:
         raise InputError(
@@ -313,7 +322,7 @@ def _plant(scenario: Scenario, model) -> ModelPlant:
         return ModelPlant(model)
     name, params = plant_params(scenario.robot, spec)
     # Validated already: build from the parameters as they are.
-    true_model = robot_entry(name).build(params)
+    true_model = build_robot(name, params, scenario.robot.urdf_source())
     if true_model.n_q != model.n_q or true_model.n_z != model.n_z:
         raise InputError(
             "plant.model",
@@ -575,7 +584,11 @@ def write_results(
         out.mkdir(parents=True, exist_ok=True)
         if result.completed:
             written.append(write_npz_atomic(out / "trajectory.npz", traj))
-            written.append(write_trajectory_csv(out / "trajectory.csv", traj))
+            written.append(
+                write_trajectory_csv(
+                    out / "trajectory.csv", traj, labels=result.setup.controller.model.labels
+                )
+            )
             if figures:
                 written += _figures(result, out / "figures")
             if animation:
@@ -603,6 +616,8 @@ def write_results(
 
 
 def _figure_context(result: RunResult) -> dict[str, Any]:
+    """What the figure writers need besides the trajectory; ``model`` is the controller's
+    (the plant may differ only in its parameters: same sizes, names and drawing)."""
     setup = result.setup
     a, b = setup.path.domain
     u = np.linspace(a, b, 2000)
@@ -614,7 +629,7 @@ def _figure_context(result: RunResult) -> dict[str, Any]:
         "frame": setup.scenario.path.frame,
         "path_xyz": setup.path.evaluate(u, embed=True),
         "path_u": u,
-        "params": setup.controller.model.params,
+        "model": setup.controller.model,
     }
 
 
@@ -631,7 +646,7 @@ def _animation(result: RunResult, target: Path) -> list[Path]:
     write_animation(
         result.trajectory,
         target,
-        params=ctx["params"],
+        model=ctx["model"],
         path_xyz=ctx["path_xyz"],
         scenario_name=ctx["scenario_name"],
     )

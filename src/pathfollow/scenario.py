@@ -132,6 +132,33 @@ class RobotSpec(_Strict):
 
     model: str = "unicycle-rpr"
     params: dict[str, FiniteFloat] = Field(default_factory=dict)
+    base: dict[str, Annotated[float, Strict()]] = Field(default_factory=dict)
+    urdf: str | None = None
+    end_effector: str | None = None
+    actuated: list[str] | None = None
+    locked: dict[str, FiniteFloat] = Field(default_factory=dict)
+    wheels: Annotated[list[str], _length(2, "two joint names, right then left")] | None = None
+
+    def parameters(self) -> dict[str, float]:
+        """The table of the model's parameters: ``base`` for URDF robots, else ``params``."""
+        from pathfollow.robot.registry import robot_entry
+
+        return dict(self.base if robot_entry(self.model).params_key == "base" else self.params)
+
+    def urdf_source(self) -> Any:
+        """The :class:`~pathfollow.robot.registry.UrdfSource` of ``model = "urdf"``, else None."""
+        from pathfollow.robot.registry import UrdfSource
+
+        if self.model != "urdf":
+            return None
+        return UrdfSource(
+            urdf=str(self.urdf),
+            end_effector=str(self.end_effector),
+            actuated=tuple(self.actuated) if self.actuated is not None else None,
+            locked=dict(self.locked),
+            wheels=(self.wheels[0], self.wheels[1]) if self.wheels else None,
+        )
+
     q0: list[FiniteFloat] = Field(
         default_factory=lambda: [0.0, 0.0, math.pi / 2, math.pi / 4, 1.0, math.pi / 2]
     )
@@ -414,12 +441,33 @@ def _name_from_stem(stem: str) -> str:
     return cleaned or "scenario"
 
 
+_URDF_KEYS = ("urdf", "end_effector", "actuated", "locked", "wheels")
+
+
 def _check_robot(robot: RobotSpec, plant: PlantSpec | None) -> None:
     # Unknown or unphysical [robot.params] are reported at load time, before any model is
     # built (the model's own constructor checks them again for the Python API).
     from pathfollow.robot.registry import robot_entry
 
-    robot_entry(robot.model).params_type.from_mapping(robot.params)
+    entry = robot_entry(robot.model)
+    other = "params" if entry.params_key == "base" else "base"
+    if getattr(robot, other):
+        raise InputError(
+            f"robot.{other}",
+            f"model {robot.model!r} takes its parameters from [robot.{entry.params_key}]",
+        )
+    if robot.model == "urdf":
+        for key in ("urdf", "end_effector"):
+            if getattr(robot, key) is None:
+                raise InputError(f"robot.{key}", 'required with model = "urdf"')
+    else:
+        for key in _URDF_KEYS:
+            value = getattr(robot, key)
+            if value not in (None, {}):
+                raise InputError(
+                    f"robot.{key}", f'only for model = "urdf" (the model is {robot.model!r})'
+                )
+    entry.params_type.from_mapping(robot.parameters())
     if plant is not None:
         plant_params(robot, plant)
 
@@ -440,12 +488,12 @@ def plant_params(robot: RobotSpec, plant: PlantSpec) -> tuple[str, Any]:
     except InputError as exc:
         raise InputError("plant.model", exc.message) from None
     # The robot's own overrides carry over only to the same kind of robot.
-    base = dict(robot.params) if name == robot.model else {}
+    base = robot.parameters() if name == robot.model else {}
     try:
         return name, entry.params_type.from_mapping(base | dict(plant.params))
     except InputError as exc:
         # [robot.params] were validated before: the offending key is one of [plant.params].
-        field = exc.field.replace("robot.params", "plant.params", 1)
+        field = exc.field.replace(f"robot.{entry.params_key}", "plant.params", 1)
         raise InputError(field, exc.message) from None
 
 
@@ -526,4 +574,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         ) from None
     data = _read_toml(text, text_name)
     data.setdefault("name", _name_from_stem(path.stem))
+    robot = data.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
+        # A URDF named by a relative path lies beside the scenario file.
+        urdf = Path(robot["urdf"]).expanduser()
+        robot["urdf"] = str(urdf if urdf.is_absolute() else (path.parent / urdf).resolve())
     return scenario_from_mapping(data, text_name)

@@ -29,7 +29,34 @@ def test_robot_prints_the_parameter_table(capsys):
 def test_unknown_model_is_invalid_input(capsys):
     assert run(["robot", "x"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "error: robot.model: unknown model 'x'; available: unicycle-rpr"
+    assert err == (
+        "error: robot.model: unknown model 'x'; available: unicycle-rpr, tiago, ur5-on-base, urdf"
+    )
+
+
+def test_robot_prints_a_urdf_robots_joints_limits_and_redundancy(capsys):
+    assert run(["robot", "tiago"]) == 0
+    out = capsys.readouterr().out
+    assert "n_q = 11, n_z = 10: redundancy n_z - 3 = 7" in out
+    assert "arm_tool_link" in out and "0.0985" in out and "2000" in out  # torso effort
+    # TIAGo's platform is its URDF's: of the base parameters only gravity applies.
+    assert "gravity" in out and "mount_x" not in out
+
+
+def test_robot_reads_a_urdf_file_and_bad_ones_exit_2(tmp_path: Path, capsys):
+    path = tmp_path / "ref.urdf"
+    path.write_text(to_urdf(base="wheels"))
+    assert run(["robot", str(path), "--end-effector", "end_effector"]) == 0
+    out = capsys.readouterr().out
+    assert "joint2" in out and "n_z = 5" in out
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(to_urdf(base="wheels").replace('<mass value="1.5"/>', '<mass value="0.0"/>'))
+    assert run(["robot", str(bad), "--end-effector", "end_effector"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: urdf link 'link3':") and "non-zero inertia" in err
+    assert len(err.splitlines()) == 1
+    assert run(["robot", str(path), "--end-effector", "nope"]) == 2
+    assert "robot.end_effector" in capsys.readouterr().err
 
 
 def test_urdf_export_is_atomic_and_pinocchio_parses_it(tmp_path: Path, capsys):

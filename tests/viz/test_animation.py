@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from PIL import Image, ImageChops
 from viz_synthetic import HALF_TRACK, LINK3, MOUNT_H, R_WHEEL, SyntheticRun, end_effector, truncate
 
 from pathfollow.viz import animation as an
+from pathfollow.viz.robot_drawing import ROLE_STYLES
 
 
 def _gif_frames(path: Path) -> list[Image.Image]:
@@ -23,49 +23,70 @@ def _gif_frames(path: Path) -> list[Image.Image]:
     return frames
 
 
+def _poses(run: SyntheticRun, ks: list[int]) -> list[an.RobotPose]:
+    return an.RobotDrawer(run.meta["model"]).poses(run.traj["q"][ks])
+
+
 def test_robot_tip_is_the_end_effector(synthetic_run: SyntheticRun) -> None:
     q = synthetic_run.traj["q"]
-    for k in (0, 500, 2000, len(q) - 1):
-        parts = an.robot_parts(q[k])
-        np.testing.assert_allclose(parts.link3[1], end_effector(q[k]), atol=1e-12)
-        np.testing.assert_allclose(parts.link3[1], synthetic_run.traj["p"][k], atol=1e-12)
-        foot, mount, carriage = parts.column
+    ks = [0, 500, 2000, len(q) - 1]
+    for k, pose in zip(ks, _poses(synthetic_run, ks), strict=True):
+        np.testing.assert_allclose(pose.tip, end_effector(q[k]), atol=1e-12)
+        np.testing.assert_allclose(pose.tip, synthetic_run.traj["p"][k], atol=1e-12)
+        foot, mount, carriage = pose.skeleton
         # Links 1-2 are vertical: M at height h, the carriage q2 above it.
         np.testing.assert_allclose(foot[:2], mount[:2])
         np.testing.assert_allclose(carriage[:2], mount[:2])
         assert mount[2] == pytest.approx(MOUNT_H)
         assert carriage[2] - mount[2] == pytest.approx(q[k, 4])
-        assert np.linalg.norm(parts.link3[1] - carriage) == pytest.approx(LINK3)
+        # Link 3 runs from the carriage to the end effector; joints M and carriage marked.
+        np.testing.assert_allclose(pose.lines["tool"], [carriage, pose.tip], atol=1e-12)
+        assert np.linalg.norm(pose.tip - carriage) == pytest.approx(LINK3)
+        np.testing.assert_allclose(pose.markers["link"], [mount, carriage], atol=1e-12)
+        np.testing.assert_allclose(pose.top, carriage)
+        # The column's foot stands on the box's lid.
+        assert foot[2] == pytest.approx(min(R_WHEEL + 0.075, MOUNT_H))
 
 
 def test_wheels_sit_on_the_axle(synthetic_run: SyntheticRun) -> None:
     q = synthetic_run.traj["q"][1234]
-    parts = an.robot_parts(q)
-    centres = parts.wheels.mean(axis=1)
+    (pose,) = _poses(synthetic_run, [1234])
+    # The box's six faces, then the two wheel discs (right first).
+    assert len(pose.polygons) == 8 and pose.face_colors[6:] == [ROLE_STYLES["wheel"].face] * 2
+    wheels = np.array(pose.polygons[6:])
+    centres = wheels.mean(axis=1)
     np.testing.assert_allclose(centres[:, 2], R_WHEEL, atol=1e-12)
     axle = centres[1] - centres[0]
     assert np.linalg.norm(axle) == pytest.approx(2 * HALF_TRACK)
     # The axle is perpendicular to the heading theta.
     assert axle[:2] @ np.array([np.cos(q[2]), np.sin(q[2])]) == pytest.approx(0.0, abs=1e-12)
+    assert axle[:2] @ np.array([-np.sin(q[2]), np.cos(q[2])]) > 0.0
     np.testing.assert_allclose(centres.mean(axis=0)[:2], q[:2], atol=1e-12)
-    assert np.linalg.norm(parts.wheels[0] - centres[0], axis=1) == pytest.approx(R_WHEEL)
+    assert np.linalg.norm(wheels[0] - centres[0], axis=1) == pytest.approx(R_WHEEL)
+    # The box stands on the axle, its lid below the mount.
+    box = np.concatenate(pose.polygons[:6])
+    assert box[:, 2].min() == pytest.approx(R_WHEEL - 0.075)
+    assert box[:, 2].max() == pytest.approx(min(R_WHEEL + 0.075, MOUNT_H))
 
 
-def test_robot_shape_from_params() -> None:
-    assert an.RobotShape.from_params(None) == an.RobotShape()
-    long = an.RobotShape.from_params({"link3_length": 1.0, "half_track": 0.25})
-    assert (long.link3_length, long.half_track, long.wheel_radius) == (1.0, 0.25, 0.1)
-    short = an.RobotShape.from_params(SimpleNamespace(R=0.2, b=0.4, l=0.1, h=0.5, l3=0.9))
-    assert short == an.RobotShape(
-        wheel_radius=0.2, half_track=0.4, mount_offset=0.1, mount_height=0.5, link3_length=0.9
-    )
+def test_the_drawing_follows_the_parameters() -> None:
+    from pathfollow.robot import UnicycleRPRParams, unicycle_rpr
+
+    q = np.array([0.5, -0.2, 0.3, 0.4, 0.1, 0.9])
+    params = UnicycleRPRParams(half_track=0.4, link3_length=1.1, mount_height=0.5)
+    (pose,) = an.RobotDrawer(unicycle_rpr(params)).poses(q)
+    carriage, tip = pose.lines["tool"]
+    assert np.linalg.norm(tip - carriage) == pytest.approx(1.1)
+    assert carriage[2] == pytest.approx(0.5 + 0.1)
+    centres = np.array(pose.polygons[6:]).mean(axis=1)
+    assert np.linalg.norm(centres[1] - centres[0]) == pytest.approx(0.8)
 
 
 def test_writes_an_animated_gif(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     out = an.write_animation(
         synthetic_run.traj,
         tmp_path / "animation.gif",
-        params=synthetic_run.meta["params"],
+        model=synthetic_run.meta["model"],
         path_xyz=synthetic_run.meta["path_xyz"],
         fps=10,
         duration_s=2.0,

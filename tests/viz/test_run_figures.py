@@ -27,7 +27,7 @@ def _write(run: SyntheticRun, out: Path, **overrides: object) -> list[Path]:
         frame=meta["frame"],
         path_xyz=meta["path_xyz"],
         path_u=meta.get("path_u"),
-        params=meta["params"],
+        model=meta["model"],
         snapshots=bool(meta.get("snapshots", True)),
     )
 
@@ -145,6 +145,11 @@ def test_rejects_missing_or_misshapen_arrays(synthetic_run: SyntheticRun) -> Non
     tr = dict(synthetic_run.traj)
     tr["q"] = tr["q"][:, :5]
     with pytest.raises(ValueError, match="'q'"):
+        rf.load_trajectory(tr, sizes=(6, 5))
+    # Without the model's sizes the robot's arrays must still agree with each other.
+    tr = dict(synthetic_run.traj)
+    tr["controls"] = tr["controls"][:, :4]
+    with pytest.raises(ValueError, match="'controls'"):
         rf.load_trajectory(tr)
 
 

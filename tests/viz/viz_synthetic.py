@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from pathfollow.robot.reference_robot import UnicycleRPRParams, unicycle_rpr
+
 # reference-robot.md
 R_WHEEL, HALF_TRACK, MOUNT_L, MOUNT_H, LINK3 = 0.1, 0.3, 0.2, 0.3, 0.8
 U_END, UDOT, APPROACH = 20.0, 0.5, 5.0
@@ -163,13 +165,15 @@ def make_run(n: int = 4001, *, seed: int = 0) -> SyntheticRun:
         "scenario_name": "synthetic-helix",
         "frame": "frenet",
         "path_xyz": helix(np.linspace(0.0, U_END, 1500)),
-        "params": {
-            "wheel_radius": R_WHEEL,
-            "half_track": HALF_TRACK,
-            "mount_offset": MOUNT_L,
-            "mount_height": MOUNT_H,
-            "link3_length": LINK3,
-        },
+        "model": unicycle_rpr(
+            UnicycleRPRParams(
+                wheel_radius=R_WHEEL,
+                half_track=HALF_TRACK,
+                mount_offset=MOUNT_L,
+                mount_height=MOUNT_H,
+                link3_length=LINK3,
+            )
+        ),
     }
     return SyntheticRun(traj, meta)
 

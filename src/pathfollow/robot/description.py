@@ -14,12 +14,102 @@ in :mod:`pathfollow.robot.dynamics` and :mod:`pathfollow.robot.reduction`.
 from __future__ import annotations
 
 import abc
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from pathfollow.small_linalg import mm, tmm
+
+
+class RobotLabels(NamedTuple):
+    """Names and units of a model's coordinates, velocities and inputs, for files and figures.
+
+    Attributes
+    ----------
+    q, z, u : tuple of str
+        Plain names (CSV headers, summaries), e.g. ``("x", "y", "theta", "arm_1_joint")``.
+    q_units, z_units, u_units : tuple of str
+        SI units per entry, e.g. ``"rad"``, ``"m/s"``, ``"N m"``.
+    q_tex, z_tex, u_tex : tuple of str
+        Mathtext labels for figures (without ``$``), e.g. ``r"\\omega_R"``.
+    """
+
+    q: tuple[str, ...]
+    q_units: tuple[str, ...]
+    z: tuple[str, ...]
+    z_units: tuple[str, ...]
+    u: tuple[str, ...]
+    u_units: tuple[str, ...]
+    q_tex: tuple[str, ...]
+    z_tex: tuple[str, ...]
+    u_tex: tuple[str, ...]
+
+
+class Visual(NamedTuple):
+    """A simple shape attached to one of the model's frames, for drawing.
+
+    Attributes
+    ----------
+    frame : int
+        Index into :meth:`MobileManipulator.frame_transforms`.
+    placement : numpy.ndarray, shape (4, 4)
+        Homogeneous pose of the shape in that frame.
+    shape : str
+        ``"box"`` (``size`` = full lengths along x, y, z), ``"cylinder"`` (``size`` = radius,
+        length; axis along the local z, centred) or ``"sphere"`` (``size`` = radius,).
+    size : tuple of float
+    role : str
+        ``"body"``, ``"wheel"``, ``"link"`` or ``"tool"``: picks the colour.
+    """
+
+    frame: int
+    placement: np.ndarray
+    shape: str
+    size: tuple[float, ...]
+    role: str = "link"
+
+
+def joint_labels(joint_names: tuple[str, ...], prismatic: tuple[bool, ...]) -> RobotLabels:
+    """Labels of a differential-drive platform ``(x, y, theta)``, wheels ``(omega_R, omega_L)``
+    and the arm joints ``joint_names`` (prismatic where ``prismatic`` is true).
+
+    Returns
+    -------
+    RobotLabels
+        Joint ``j`` gives ``q = j``, ``z = j + "dot"``, ``u = "tau_" + j`` (``"f_" + j`` when
+        prismatic); units follow the joint kind.
+    """
+    names = tuple(joint_names)
+    kinds = tuple(bool(k) for k in prismatic)
+
+    def tex(name: str) -> str:
+        return r"\mathrm{" + name.replace("_", r"\_") + "}"
+
+    return RobotLabels(
+        q=("x", "y", "theta", *names),
+        q_units=("m", "m", "rad", *("m" if k else "rad" for k in kinds)),
+        z=("omega_R", "omega_L", *(n + "dot" for n in names)),
+        z_units=("rad/s", "rad/s", *("m/s" if k else "rad/s" for k in kinds)),
+        u=(
+            "tau_R",
+            "tau_L",
+            *(("f_" if k else "tau_") + n for n, k in zip(names, kinds, strict=True)),
+        ),
+        u_units=("N m", "N m", *("N" if k else "N m" for k in kinds)),
+        q_tex=("x", "y", r"\theta", *(tex(n) for n in names)),
+        z_tex=(r"\omega_R", r"\omega_L", *(r"\dot{" + tex(n) + "}" for n in names)),
+        u_tex=(
+            r"\tau_R",
+            r"\tau_L",
+            *(
+                ("f" if k else r"\tau") + "_{" + tex(n) + "}"
+                for n, k in zip(names, kinds, strict=True)
+            ),
+        ),
+    )
 
 
 def _vee(skew: jax.Array) -> jax.Array:
@@ -33,14 +123,15 @@ class MobileManipulator(eqx.Module):
     ``q`` has ``n_q = n_p + n_m`` entries (platform first), the auxiliary velocity
     ``z = (eta, qdot_m)`` has ``n_z = n_eta + n_m`` (eq. 12), so ``qdot = G_f(q) z``.
 
-    Subclasses set the class variables ``n_p``, ``n_eta``, ``n_m`` and implement the
+    Subclasses set the sizes ``n_p``, ``n_eta``, ``n_m`` (class variables, or static fields
+    of the instance when they are known only at load time, as for a URDF) and implement the
     abstract methods. They must be pure JAX functions of ``q`` so that the model can be
     jitted, vmapped and differentiated to any order.
     """
 
-    n_p: eqx.AbstractClassVar[int]
-    n_eta: eqx.AbstractClassVar[int]
-    n_m: eqx.AbstractClassVar[int]
+    n_p: eqx.AbstractVar[int]
+    n_eta: eqx.AbstractVar[int]
+    n_m: eqx.AbstractVar[int]
 
     @property
     def n_q(self) -> int:
@@ -169,3 +260,46 @@ class MobileManipulator(eqx.Module):
         positions, _ = self.body_poses(q)
         masses, _ = self.body_inertias()
         return -jnp.sum(masses * (positions * self.gravity()).sum(axis=-1))
+
+    def armature(self) -> jax.Array | None:
+        """Inertia felt along each auxiliary velocity beyond the bodies' (wheel spin), or None.
+
+        A wheel's spin is not a coordinate of ``q`` (nothing depends on its angle), so its
+        spin inertia ``I_a`` enters the reduced model directly: ``Q* += diag(armature)``.
+        Being constant it adds nothing to ``C*`` or ``D*``.
+
+        Returns
+        -------
+        jax.Array, shape (n_z,), or None
+            None (the default) when there is none.
+        """
+        return None
+
+    @property
+    def labels(self) -> RobotLabels:
+        """Names and units of ``q``, ``z`` and ``u`` (default: joints ``q1, q2, ...``)."""
+        n = int(self.n_m)
+        return joint_labels(tuple(f"q{i + 1}" for i in range(n)), (False,) * n)
+
+    @property
+    def frame_parents(self) -> tuple[int, ...]:
+        """Parent of each frame of :meth:`frame_transforms` (-1 for the platform frame)."""
+        return tuple(range(-1, len(self.body_inertias()[0]) - 1))
+
+    def frame_transforms(self, q: jax.Array) -> jax.Array:
+        """World poses of the frames drawn as the robot's skeleton, shape (n_f, 4, 4).
+
+        Frame 0 is the platform (at the floor, axes of the heading); the default is the
+        bodies' centre-of-mass frames of :meth:`body_poses`, chained in order.
+        """
+        positions, rotations = self.body_poses(q)
+        top = jnp.concatenate([rotations, positions[:, :, None]], axis=2)
+        bottom = jnp.broadcast_to(
+            jnp.array([0.0, 0.0, 0.0, 1.0], dtype=top.dtype), (top.shape[0], 1, 4)
+        )
+        return jnp.concatenate([top, bottom], axis=1)
+
+    @property
+    def visuals(self) -> tuple[Visual, ...]:
+        """Simple shapes to draw on the frames (default: none, the skeleton only)."""
+        return ()

@@ -70,10 +70,19 @@ def jacobian_star(model: MobileManipulator, q: jax.Array) -> jax.Array:
     return mm(jax.jacfwd(model.guidance_point)(q), G_f(model, q))
 
 
+def _with_armature(model: MobileManipulator, q_star: jax.Array) -> jax.Array:
+    armature = model.armature()
+    return q_star if armature is None else q_star + jnp.diag(armature)
+
+
 def reduced_mass_matrix(model: MobileManipulator, q: jax.Array) -> jax.Array:
-    """``Q*(q) = G_f^T Q G_f`` (eq. 14), shape (n_z, n_z)."""
+    """``Q*(q) = G_f^T Q G_f + diag(armature)`` (eq. 14), shape (n_z, n_z).
+
+    The armature (wheel spin, :meth:`MobileManipulator.armature`) is absent for the
+    reference robot.
+    """
     gf = G_f(model, q)
-    return tmm(gf, mm(mass_matrix(model, q), gf))
+    return _with_armature(model, tmm(gf, mm(mass_matrix(model, q), gf)))
 
 
 def _reduced_terms(
@@ -85,7 +94,7 @@ def _reduced_terms(
     gf_dot = jax.jvp(lambda x: G_f(model, x), (q,), (qdot,))[1]
     Q, dQ = mass_matrix_and_derivative(model, q)
     C = christoffel_matrix(dQ, qdot)
-    q_star = tmm(gf, mm(Q, gf))
+    q_star = _with_armature(model, tmm(gf, mm(Q, gf)))
     c_star = tmm(gf, mm(Q, gf_dot) + mm(C, gf))
     d_star = mv(gf.T, gravity_vector(model, q))
     b_star = tmm(gf, input_matrix(model, q))
@@ -151,6 +160,9 @@ def forward_dynamics(
     return mv(G_f(model, q), z), zdot
 
 
+_FORWARD_GRADIENT_MAX = 8
+
+
 def coriolis_product(
     model: MobileManipulator, q: jax.Array, a: jax.Array, b: jax.Array
 ) -> jax.Array:
@@ -171,9 +183,15 @@ def coriolis_product(
     def mass(x: jax.Array) -> jax.Array:
         return mass_matrix(model, x)
 
+    def energy(x: jax.Array) -> jax.Array:
+        return jnp.sum(b * mv(mass(x), a))
+
     dq_a = jax.jvp(mass, (q,), (a,))[1]
     dq_b = jax.jvp(mass, (q,), (b,))[1]
-    grad = jax.jacfwd(lambda x: jnp.sum(b * mv(mass(x), a)))(q)
+    # The gradient of one scalar: forward mode costs n_q passes of Q, reverse mode a few.
+    # Measured: the reference robot (n_q = 6) is faster forward (13 vs 25 us), TIAGo
+    # (n_q = 11) reverse (the Jacobian of this product 1.3 ms vs 2.4 ms).
+    grad = jax.grad(energy)(q) if q.shape[0] > _FORWARD_GRADIENT_MAX else jax.jacfwd(energy)(q)
     return 0.5 * (mv(dq_a, b) + mv(dq_b, a) - grad)
 
 

@@ -4,18 +4,23 @@ Geometry, masses and inertias are those of ``docs/robots.md``, every one
 overridable through :class:`UnicycleRPRParams`. Coordinates
 
     q = (x, y, theta, q1, q2, q3),   z = (omega_R, omega_L, q1dot, q2dot, q3dot),
-    u = (tau_R, tau_L, tau_1, f_2, tau_3).
+    u = (tau_R, tau_L, tau_1, f_2, tau_3),
+
+the names of files and figures (:data:`LABELS`). Its skeleton and shapes
+(:meth:`UnicycleRPR.frame_transforms`, :attr:`UnicycleRPR.visuals`) draw it as in the
+paper's Fig. 12.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from pathfollow.robot.description import MobileManipulator
+from pathfollow.robot.description import MobileManipulator, RobotLabels, Visual
 from pathfollow.robot.params import RobotParams, param
 from pathfollow.small_linalg import mm
 
@@ -50,6 +55,46 @@ class UnicycleRPRParams(RobotParams):
     link3_mass: float = param(1.5, "kg", "link 3 (uniform rod) mass m3", "positive")
     link3_length: float = param(0.8, "m", "link 3 length l3 (joint 3 to end effector)", "positive")
     gravity: float = param(9.81, "m/s^2", "gravitational acceleration g (along -z)", "nonnegative")
+
+
+#: The names of the reference robot's coordinates, velocities and inputs (docs/robots.md).
+LABELS = RobotLabels(
+    q=("x", "y", "theta", "q1", "q2", "q3"),
+    q_units=("m", "m", "rad", "rad", "m", "rad"),
+    z=("omega_R", "omega_L", "q1dot", "q2dot", "q3dot"),
+    z_units=("rad/s", "rad/s", "rad/s", "m/s", "rad/s"),
+    u=("tau_R", "tau_L", "tau_1", "f_2", "tau_3"),
+    u_units=("N m", "N m", "N m", "N", "N m"),
+    q_tex=("x", "y", r"\theta", "q_1", "q_2", "q_3"),
+    z_tex=(r"\omega_R", r"\omega_L", r"\dot q_1", r"\dot q_2", r"\dot q_3"),
+    u_tex=(r"\tau_R", r"\tau_L", r"\tau_1", "f_2", r"\tau_3"),
+)
+
+# Drawing only (no role in the model): the platform box's full lengths (m) along the
+# heading, the axle and up, the radius of the link-3 rod and of the joint markers.
+BODY_SIZE: tuple[float, float, float] = (0.6, 0.5, 0.15)
+_ROD_RADIUS = 0.015
+_JOINT_RADIUS = 0.02
+# A wheel disc: local x along the heading, local y up, so its axis (local z) lies on the axle.
+_WHEEL_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def _body_span(wheel_radius: Any, mount_height: Any, xp: Any = np) -> tuple[Any, Any]:
+    """Bottom and lid heights of the drawn platform box.
+
+    The box is centred on the axle so that the wheels stand beside it, and its lid never
+    rises above the mount M (the column stands on the lid). ``xp`` is ``numpy`` for the
+    visuals, ``jax.numpy`` inside :meth:`UnicycleRPR.frame_transforms`.
+    """
+    bottom = xp.maximum(wheel_radius - 0.5 * BODY_SIZE[2], 0.0)
+    return bottom, xp.minimum(bottom + BODY_SIZE[2], mount_height)
+
+
+def _placement(rotation: np.ndarray, translation: tuple[float, float, float]) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[:3, 3] = translation
+    return out
 
 
 def _rot_z(angle: jax.Array) -> jax.Array:
@@ -150,6 +195,71 @@ class UnicycleRPR(MobileManipulator):
         q3 = q[5]
         direction = jnp.stack([jnp.sin(q3) * jnp.cos(psi), jnp.sin(q3) * jnp.sin(psi), jnp.cos(q3)])
         return carriage + self.params.link3_length * direction
+
+    # -- names and drawing ------------------------------------------------------------------
+    @property
+    def labels(self) -> RobotLabels:
+        """The names of docs/robots.md: ``q = (x, y, theta, q1, q2, q3)``,
+        ``z = (omega_R, omega_L, q1dot, q2dot, q3dot)``, ``u = (tau_R, tau_L, tau_1, f_2,
+        tau_3)``."""
+        return LABELS
+
+    @property
+    def frame_parents(self) -> tuple[int, ...]:
+        """Platform, column foot, mount M, carriage: a chain."""
+        return (-1, 0, 1, 2)
+
+    def frame_transforms(self, q: jax.Array) -> jax.Array:
+        """World poses of the skeleton's frames, shape (4, 4, 4).
+
+        0. the platform at the axle midpoint on the floor, axes of the heading theta;
+        1. the foot of the column on the drawn box's lid, below the mount (drawing only);
+        2. the mount M (joint 1), axes yawed by ``psi = theta + q1``;
+        3. the carriage ``M + (0, 0, q2)`` (joint 3), axes ``Rz(psi) Ry(q3)`` of link 3,
+           whose rod runs along their +z to the end effector.
+        """
+        p = self.params
+        x, y, theta, q3 = q[0], q[1], q[2], q[5]
+        mount, carriage, psi = self._carriage(q)
+        _, lid = _body_span(p.wheel_radius, p.mount_height, jnp)
+        foot = jnp.stack([mount[0], mount[1], lid + jnp.zeros_like(x)])
+        base = jnp.stack([x, y, jnp.zeros_like(x)])
+        rz_theta, rz_psi = _rot_z(theta), _rot_z(psi)
+        rotations = jnp.stack([rz_theta, rz_theta, rz_psi, mm(rz_psi, _rot_y(q3))])
+        positions = jnp.stack([base, foot, mount, carriage])
+        top = jnp.concatenate([rotations, positions[:, :, None]], axis=2)
+        bottom = jnp.broadcast_to(jnp.array([0.0, 0.0, 0.0, 1.0], dtype=top.dtype), (4, 1, 4))
+        return jnp.concatenate([top, bottom], axis=1)
+
+    @property
+    def visuals(self) -> tuple[Visual, ...]:
+        """The paper's Fig. 12: the platform box, two wheel discs at ``+-b`` on the axle, the
+        joints M and carriage, and the link-3 rod from the carriage to the end effector.
+
+        The column of links 1-2 (lid, M, carriage) is the skeleton itself: its length
+        changes with ``q2``, which no shape fixed to one frame can follow.
+        """
+        p = self.params
+        r, b, l3 = float(p.wheel_radius), float(p.half_track), float(p.link3_length)
+        bottom, lid = _body_span(r, float(p.mount_height))
+        bottom, lid = float(bottom), float(lid)
+        length, width, _ = BODY_SIZE
+        eye = np.eye(3)
+        return (
+            Visual(
+                0,
+                _placement(eye, (0.0, 0.0, 0.5 * (bottom + lid))),
+                "box",
+                (length, width, lid - bottom),
+                "body",
+            ),
+            # Flat discs (zero width), right wheel first: the model has no wheel width.
+            Visual(0, _placement(_WHEEL_AXES, (0.0, -b, r)), "cylinder", (r, 0.0), "wheel"),
+            Visual(0, _placement(_WHEEL_AXES, (0.0, b, r)), "cylinder", (r, 0.0), "wheel"),
+            Visual(2, np.eye(4), "sphere", (_JOINT_RADIUS,), "link"),
+            Visual(3, np.eye(4), "sphere", (_JOINT_RADIUS,), "link"),
+            Visual(3, _placement(eye, (0.0, 0.0, 0.5 * l3)), "cylinder", (_ROD_RADIUS, l3), "tool"),
+        )
 
 
 class UnicycleRPRClosedForm(UnicycleRPR):

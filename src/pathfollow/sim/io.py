@@ -10,11 +10,14 @@ import contextlib
 import json
 import os
 import secrets
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from pathfollow.robot.description import RobotLabels
 
 #: Permissions of result files: mkstemp's 0600 would make shared results unreadable.
 FILE_MODE = 0o644
@@ -113,37 +116,101 @@ def write_npz_atomic(target: str | os.PathLike[str], arrays: dict[str, np.ndarra
     return write_with_atomic(target, lambda fh: np.savez(fh, **arrays))
 
 
-CSV_UNITS: dict[str, tuple[str, list[str]]] = {
-    "t": ("s", [""]),
-    "path_param": ("-", [""]),
-    "q": ("m|m|rad|rad|m|rad", ["x", "y", "theta", "q1", "q2", "q3"]),
-    "z": ("rad/s|rad/s|rad/s|m/s|rad/s", ["omega_R", "omega_L", "q1dot", "q2dot", "q3dot"]),
-    "z_ref": ("rad/s|rad/s|rad/s|m/s|rad/s", ["omega_R", "omega_L", "q1dot", "q2dot", "q3dot"]),
-    "controls": ("N m|N m|N m|N|N m", ["tau_R", "tau_L", "tau_1", "f_2", "tau_3"]),
-    "d": ("m", ["1", "2", "3"]),
-    "d_des": ("m", ["1", "2", "3"]),
-    "p": ("m", ["x", "y", "z"]),
-    "r": ("m", ["x", "y", "z"]),
-    "curvature": ("1/m", [""]),
-    "torsion": ("1/m", [""]),
+#: The columns of ``trajectory.csv`` in order: array -> (units, component names), the unit
+#: once for every component or one per component; an empty name is the array itself.
+#: ``None`` marks the robot's arrays, named by :func:`csv_columns` from the model's labels.
+_CSV_LAYOUT: dict[str, tuple[tuple[str, ...], tuple[str, ...]] | None] = {
+    "t": (("s",), ("",)),
+    "path_param": (("-",), ("",)),
+    "q": None,
+    "z": None,
+    "z_ref": None,
+    "controls": None,
+    "d": (("m",), ("1", "2", "3")),
+    "d_des": (("m",), ("1", "2", "3")),
+    "p": (("m",), ("x", "y", "z")),
+    "r": (("m",), ("x", "y", "z")),
+    "curvature": (("1/m",), ("",)),
+    "torsion": (("1/m",), ("",)),
 }
+#: Which of a model's labels name the columns of its arrays (``RobotLabels`` fields).
+ROBOT_ARRAYS: dict[str, str] = {"q": "q", "z": "z", "z_ref": "z", "controls": "u"}
 
 
-def write_trajectory_csv(target: str | os.PathLike[str], traj: dict[str, np.ndarray]) -> Path:
-    """The trajectory as CSV: one flattened column per component, units in a ``#`` line."""
+def csv_columns(
+    labels: RobotLabels | None = None, sizes: Mapping[str, int] | None = None
+) -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
+    """The columns of ``trajectory.csv``: array -> (units, component names), in file order.
+
+    Parameters
+    ----------
+    labels
+        The robot's names and units (``model.labels``) for ``q``, ``z``, ``z_ref`` and
+        ``controls``.
+    sizes
+        Without ``labels``: the number of components of those arrays (e.g.
+        ``{"q": 9, "z": 8}``); their columns are then numbered from 1 and their unit is
+        empty (unknown). Arrays missing from both are left out.
+
+    Returns
+    -------
+    dict
+        ``{array: (units, names)}``: ``units`` has one entry for every component or one
+        per component, an empty name stands for the array itself (``t``).
+    """
+    out: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+    for key, layout in _CSV_LAYOUT.items():
+        if layout is not None:
+            out[key] = layout
+        elif labels is not None:
+            field = ROBOT_ARRAYS[key]
+            out[key] = (getattr(labels, field + "_units"), getattr(labels, field))
+        elif sizes is not None and key in sizes:
+            out[key] = (("",), tuple(str(j + 1) for j in range(sizes[key])))
+    return out
+
+
+def write_trajectory_csv(
+    target: str | os.PathLike[str],
+    traj: dict[str, np.ndarray],
+    labels: RobotLabels | None = None,
+) -> Path:
+    """The trajectory as CSV: one flattened column per component, units in a ``#`` line.
+
+    Parameters
+    ----------
+    target
+        The ``.csv`` file, written atomically.
+    traj
+        The arrays of ``trajectory.npz``; those without a column layout are left out.
+    labels
+        Names and units of the robot's ``q``, ``z``, ``z_ref`` and ``controls`` columns
+        (``model.labels``); without them those columns are numbered and have no unit.
+
+    Raises
+    ------
+    ValueError
+        An array has more or fewer components than its names.
+    """
+    sizes = {
+        key: int(np.prod(np.shape(traj[key])[1:], dtype=int)) for key in ROBOT_ARRAYS if key in traj
+    }
     names: list[str] = []
     units: list[str] = []
     cols: list[np.ndarray] = []
-    for key, (unit, comps) in CSV_UNITS.items():
+    for key, (unit, comps) in csv_columns(labels, sizes).items():
         if key not in traj:
             continue
         arr = np.asarray(traj[key], dtype=float)
         arr2 = arr.reshape(arr.shape[0], -1)
-        unit_list = unit.split("|")
-        for j in range(arr2.shape[1]):
-            comp = comps[j] if j < len(comps) else str(j + 1)
+        if arr2.shape[1] != len(comps):
+            raise ValueError(
+                f"trajectory '{key}' has {arr2.shape[1]} components, its columns name "
+                f"{len(comps)} ({', '.join(comps)})"
+            )
+        for j, comp in enumerate(comps):
             names.append(f"{key}_{comp}" if comp else key)
-            units.append(unit_list[j] if len(unit_list) > 1 else unit_list[0])
+            units.append(unit[j] if len(unit) > 1 else unit[0])
             cols.append(arr2[:, j])
     data = np.column_stack(cols) if cols else np.zeros((0, 0))
 

@@ -1,8 +1,9 @@
 """The mobile manipulator moving along the path: an animated GIF.
 
-The robot is drawn by :mod:`pathfollow.viz.robot_drawing` (which also makes the static
-snapshot, re-exported here). As everywhere in :mod:`pathfollow.viz`, figures are built
-without pyplot, so no backend is selected and nothing stays registered after a call.
+The robot, whichever model it is, is drawn by :mod:`pathfollow.viz.robot_drawing` (which
+also makes the static snapshot, re-exported here). As everywhere in :mod:`pathfollow.viz`,
+figures are built without pyplot, so no backend is selected and nothing stays registered
+after a call.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.animation import PillowWriter
@@ -23,21 +24,25 @@ from PIL import Image
 
 from pathfollow.sim.io import atomic_path
 from pathfollow.viz.robot_drawing import (
-    COLUMN_COLOR,
-    LINK3_COLOR,
-    POLY_EDGES,
-    POLY_FACES,
     ROBOT_COLORS,
-    RobotParts,
-    RobotShape,
-    robot_parts,
-    robot_polygons,
+    TIP_STYLE,
+    ZORDER,
+    RobotDrawer,
+    RobotPose,
+    default_model,
+    extent_samples,
+    line_style,
+    marker_style,
     scene_points,
+    skeleton_style,
     write_snapshot,
 )
 from pathfollow.viz.style import FRAME_COLORS, label_3d, load_trajectory, run_title, set_3d_box
 
-__all__ = ["RobotParts", "RobotShape", "robot_parts", "write_animation", "write_snapshot"]
+if TYPE_CHECKING:
+    from pathfollow.robot.description import MobileManipulator
+
+__all__ = ["RobotDrawer", "RobotPose", "write_animation", "write_snapshot"]
 
 # Colours that must survive the GIF's 256-colour palette exactly.
 _KEY_COLORS = ("tab:blue", "tab:red", *FRAME_COLORS, *ROBOT_COLORS, "k")
@@ -110,7 +115,7 @@ def write_animation(
     traj: Mapping[str, Any],
     out_path: str | os.PathLike[str],
     *,
-    params: Any = None,
+    model: MobileManipulator | None = None,
     path_xyz: np.ndarray | None = None,
     fps: int = 20,
     duration_s: float = 12.0,
@@ -124,8 +129,9 @@ def write_animation(
 
     The run is resampled to ``fps * duration_s`` evenly spaced instants (fewer for a
     short run, so it never plays slower than real time), each drawn by updating the same
-    artists. The GIF is written to a temporary file next to ``out_path`` and renamed
-    into place only when complete.
+    artists. The robot's frames are evaluated at those instants only, in one compiled call.
+    The GIF is written to a temporary file next to ``out_path`` and renamed into place
+    only when complete.
 
     Parameters
     ----------
@@ -133,8 +139,8 @@ def write_animation(
         Trajectory arrays (docs/results.md); uses ``t, q, p, r, S``.
     out_path : path-like
         Destination ``.gif``.
-    params : RobotShape, mapping, object or None
-        Robot dimensions (see :meth:`RobotShape.from_params`).
+    model : MobileManipulator, optional
+        The robot that ran (its frames, shapes and sizes); the reference robot by default.
     path_xyz : numpy.ndarray, shape (M, 3), optional
         The dense desired path; defaults to the frame origins ``r``.
     fps : int
@@ -153,8 +159,9 @@ def write_animation(
     pathlib.Path
         The destination.
     """
-    tr = load_trajectory(traj)
-    shape = RobotShape.from_params(params)
+    model = model if model is not None else default_model()
+    tr = load_trajectory(traj, sizes=(model.n_q, model.n_z))
+    drawer = RobotDrawer(model)
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     t, q, p, r, S = tr["t"], tr["q"], tr["p"], tr["r"], tr["S"]
@@ -165,30 +172,39 @@ def write_animation(
     # The trace is drawn from a bounded subsample: 40 000 points per frame would dominate
     # the rendering time and are invisible at GIF resolution.
     trace_idx = np.unique(np.linspace(0, t.size - 1, min(t.size, 2500)).astype(int))
+    # The robot at the frames' instants only, all at once.
+    poses = dict(zip(frames.tolist(), drawer.poses(q[frames]), strict=True))
 
     fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
-    set_3d_box(ax, scene_points(tr, path, shape), pad=0.02, min_frac=0.25, zoom=1.1)
+    robot = drawer.points(q[extent_samples(t, frames)])
+    set_3d_box(ax, scene_points(tr, path, robot), pad=0.02, min_frac=0.25, zoom=1.1)
     label_3d(ax)
     ax.tick_params(labelsize=6, pad=0)
     ax.view_init(elev=elev, azim=azim)
     ax.plot(*path.T, color="tab:blue", lw=1.2, zorder=1)
     frame_len = 0.06 * float(np.ptp(path, axis=0).max() or 1.0)
 
-    parts = robot_parts(q[frames[0]], shape)
+    first = poses[int(frames[0])]
     trace = ax.plot([], [], [], color="tab:red", ls="--", lw=1.1, zorder=2)[0]
+    skeleton_lw, line_lw = 4.5, 3.5
     polys = Poly3DCollection(
-        robot_polygons(parts),
-        facecolors=POLY_FACES,
-        edgecolors=POLY_EDGES,
+        first.polygons,
+        facecolors=first.face_colors,
+        edgecolors=first.edge_colors,
         linewidths=0.6,
-        zorder=3,
+        zorder=ZORDER["polygons"],
     )
     ax.add_collection3d(polys, autolim=False)
-    column = ax.plot([], [], [], color=COLUMN_COLOR, lw=4.5, solid_capstyle="round", zorder=4)[0]
-    link3 = ax.plot([], [], [], color=LINK3_COLOR, lw=3.5, solid_capstyle="round", zorder=5)[0]
-    joints = ax.plot([], [], [], ls="none", marker="o", ms=4, mfc="white", mec="k", zorder=6)[0]
-    tip = ax.plot([], [], [], ls="none", marker="o", ms=5, color="tab:red", zorder=7)[0]
+    skeleton = ax.plot([], [], [], **skeleton_style(skeleton_lw))[0]
+    lines = {
+        role: ax.plot([], [], [], **line_style(role, skeleton_lw if role == "link" else line_lw))[0]
+        for role in drawer.roles("line")
+    }
+    markers = {
+        role: ax.plot([], [], [], **marker_style(role, 4))[0] for role in drawer.roles("marker")
+    }
+    tip = ax.plot([], [], [], **TIP_STYLE)[0]
     axes_lines = [ax.plot([], [], [], color=c, lw=1.8, zorder=8)[0] for c in FRAME_COLORS]
     ax.legend(
         handles=[
@@ -209,12 +225,14 @@ def write_animation(
     title = ax.set_title("", fontsize=9)
 
     def update(k: int) -> None:
-        parts = robot_parts(q[k], shape)
-        polys.set_verts(robot_polygons(parts))
-        column.set_data_3d(*parts.column.T)
-        link3.set_data_3d(*parts.link3.T)
-        joints.set_data_3d(*parts.column[1:].T)
-        tip.set_data_3d(*parts.link3[1:].T)
+        pose = poses[k]
+        polys.set_verts(pose.polygons)
+        skeleton.set_data_3d(*pose.skeleton.T)
+        for role, line in lines.items():
+            line.set_data_3d(*pose.lines[role].T)
+        for role, marker in markers.items():
+            marker.set_data_3d(*pose.markers[role].T)
+        tip.set_data_3d(*pose.tip[:, None])
         shown = trace_idx[trace_idx <= k]
         pts = np.concatenate([p[shown], p[k : k + 1]])
         trace.set_data_3d(*pts.T)
@@ -223,7 +241,17 @@ def write_animation(
             line.set_data_3d(*seg.T)
         title.set_text(run_title(scenario_name, f"t = {t[k]:6.2f} s"))
 
-    moving = [trace, polys, column, link3, joints, tip, *axes_lines, title]
+    # In the order of drawing: blitting draws them one by one, zorder does not sort them.
+    moving = [
+        trace,
+        polys,
+        skeleton,
+        *lines.values(),
+        *markers.values(),
+        tip,
+        *axes_lines,
+        title,
+    ]
     canvas = FigureCanvasAgg(fig)
     # Lay out once with a full frame (the widest title), then freeze the layout and
     # keep everything that does not move as a bitmap: each frame restores it and draws

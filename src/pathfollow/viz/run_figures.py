@@ -11,9 +11,14 @@ is ever selected, whatever backend the caller's process uses.
 
 Trajectory arrays (N samples)::
 
-    t (N), q (N,6), z (N,5), controls (N,5), z_ref (N,5), d (N,3), d_des (N,3),
+    t (N), q (N,n_q), z (N,n_z), controls (N,n_z), z_ref (N,n_z), d (N,3), d_des (N,3),
     path_param (N), p (N,3), r (N,3), S (N,3,3) (columns T, N, B), curvature (N),
     torsion (N) (for a Bishop frame: k1, k2).
+
+The robot's sizes and the names and units of ``q``, ``z`` and ``u`` come from its model
+(``model.labels``, see :class:`pathfollow.robot.description.RobotLabels`): one curve per
+entry, panels grouped by kind (wheels and arm joints, torques and forces), whatever the
+robot. Without a model the figures are those of the reference robot.
 """
 
 from __future__ import annotations
@@ -21,15 +26,17 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from pathfollow.viz import style
-from pathfollow.viz.robot_drawing import write_snapshot
+from pathfollow.viz.robot_drawing import default_model, write_snapshot
 from pathfollow.viz.style import (
     DPI,
     FRAME_COLORS,
@@ -39,8 +46,12 @@ from pathfollow.viz.style import (
     set_3d_box,
 )
 
+if TYPE_CHECKING:
+    from pathfollow.robot.description import MobileManipulator
+
 __all__ = [
     "RUN_FIGURE_NAMES",
+    "component_colors",
     "load_trajectory",
     "plot_controls",
     "plot_controls_knots",
@@ -63,13 +74,13 @@ RUN_FIGURE_NAMES: tuple[str, ...] = (
     "controls-knots.png",
 )
 
-# The paper's component indexes 1-5 with the reference robot's names.
-Z_NAMES: tuple[str, ...] = (r"\omega_R", r"\omega_L", r"\dot q_1", r"\dot q_2", r"\dot q_3")
-Z_UNITS: tuple[str, ...] = ("rad/s", "rad/s", "rad/s", "m/s", "rad/s")
-U_NAMES: tuple[str, ...] = (r"\tau_R", r"\tau_L", r"\tau_1", r"f_2", r"\tau_3")
-U_UNITS: tuple[str, ...] = ("N·m", "N·m", "N·m", "N", "N·m")
-# One colour per component index, the same in every figure.
-COLORS: tuple[str, ...] = ("C0", "C1", "C2", "C3", "C4")
+# Panels of the inputs by unit: title and axis label (other units get their own panel).
+_INPUT_KINDS: dict[str, tuple[str, str]] = {
+    "N m": ("wheels and revolute joints", "torque"),
+    "N": ("prismatic joint", "force"),
+}
+# Legend entries per column before a legend gets another column.
+_LEGEND_ROWS = 8
 _KNOT_STYLE: dict[str, Any] = {"color": "0.45", "ls": "--", "lw": 0.8, "zorder": 0}
 _APPROACH_STYLE: dict[str, Any] = {"color": "k", "ls": ":", "lw": 1.0, "zorder": 0}
 # Below this |value| the log plots stop: double-precision noise, not a signal.
@@ -103,6 +114,77 @@ def frame_rate_labels(frame: str) -> tuple[str, str, str, str]:
     if f == "planar":
         return ("Signed curvature", r"$\kappa$", "Torsion (zero in the plane)", r"$\tau$")
     return ("Curvature", r"$\kappa$", "Torsion", r"$\tau$")
+
+
+def component_colors(n: int) -> tuple[str, ...]:
+    """One colour per component index, the same in every figure of a run.
+
+    Matplotlib's ten-colour cycle (``C0``-``C9``, the reference robot's five are the first
+    five), or tab20's twenty for a robot with more entries in ``z``.
+    """
+    if n <= 10:
+        return tuple(f"C{j}" for j in range(n))
+    cmap = colormaps["tab20"]
+    return tuple(to_hex(cmap(j % 20)) for j in range(n))
+
+
+def _unit(unit: str) -> str:
+    """A unit as figures write it: ``"N m"`` -> ``"N·m"``."""
+    return unit.replace(" ", "·")
+
+
+def _units_text(units: Sequence[str]) -> str:
+    """The distinct units of some entries, in order: ``"rad/s; m/s"``."""
+    return "; ".join(dict.fromkeys(_unit(u) for u in units))
+
+
+def _span(first: int, last: int) -> str:
+    """Subscript of the entries ``first..last`` (1-based): ``"3..5"`` or ``"3"``."""
+    return f"{first}..{last}" if last > first else f"{first}"
+
+
+def _mixed_units(units: Sequence[str], symbol: str) -> str:
+    """``"rad/s; m/s for $e_{z,4}$"``: the most common unit, then which entries differ.
+
+    ``symbol`` is the entries' mathtext name, indexed as ``symbol_{<symbol's index>,j}``:
+    ``"e_z"`` gives ``$e_{z,4}$``.
+    """
+    name, sub = symbol.split("_", 1)
+    shown = [_unit(u) for u in units]
+    distinct = list(dict.fromkeys(shown))
+    main = max(distinct, key=shown.count)
+    parts = [main]
+    for other in distinct:
+        if other != main:
+            which = ", ".join(
+                f"${name}_{{{sub},{j + 1}}}$" for j, u in enumerate(shown) if u == other
+            )
+            parts.append(f"{other} for {which}")
+    return "; ".join(parts)
+
+
+def _legend_cols(n: int) -> int:
+    return -(-n // _LEGEND_ROWS)
+
+
+def _input_groups(units: Sequence[str]) -> list[tuple[str, list[int]]]:
+    """The inputs' indexes grouped by unit: torques first, then forces, then the rest."""
+    order = [u for u in _INPUT_KINDS if u in units] + [
+        u for u in dict.fromkeys(units) if u not in _INPUT_KINDS
+    ]
+    return [(u, [j for j, v in enumerate(units) if v == u]) for u in order]
+
+
+def _input_kind(unit: str, count: int) -> tuple[str, str]:
+    """Panel title and axis label of the inputs in ``unit`` (``count`` of them)."""
+    title, axis = _INPUT_KINDS.get(unit, (f"inputs in {_unit(unit)}", "input"))
+    if unit == "N" and count > 1:
+        title += "s"
+    return title, f"{axis} [{_unit(unit)}]"
+
+
+def _model(model: MobileManipulator | None) -> MobileManipulator:
+    return model if model is not None else default_model()
 
 
 # ------------------------------------------------------------------------ helpers
@@ -227,7 +309,9 @@ def _clip_note(ax: Axes, t: np.ndarray, y: np.ndarray, names: Sequence[str], uni
         ax.text(
             0.99,
             0.03,
-            "off scale: " + "; ".join(notes),
+            # Three a line: a robot with many inputs would otherwise push the layout apart.
+            "off scale: "
+            + ";\n".join("; ".join(notes[i : i + 3]) for i in range(0, len(notes), 3)),
             transform=ax.transAxes,
             ha="right",
             va="bottom",
@@ -433,16 +517,21 @@ def plot_curvature_torsion(
 def plot_reference(
     traj: Mapping[str, Any],
     *,
+    model: MobileManipulator | None = None,
     knot_times: Sequence[float] = (),
     approach_duration: float | None = None,
     scenario_name: str = "",
 ) -> Figure:
     """Reference signals: desired offset ``d_d`` and reference velocities ``z_ref`` (Fig. 6/13).
 
+    Three panels: ``d_d``, the platform's (wheels') entries of ``z_ref``, the arm joints'.
+
     Parameters
     ----------
     traj : Mapping[str, array_like]
         Trajectory arrays; uses ``t, path_param, d_des, z_ref``.
+    model : MobileManipulator, optional
+        The robot (sizes, names and units of ``z``); the reference robot by default.
     knot_times : sequence of float
         Drawn as dashed vertical lines.
     approach_duration : float, optional
@@ -454,34 +543,44 @@ def plot_reference(
     -------
     matplotlib.figure.Figure
     """
-    tr = load_trajectory(traj)
+    m = _model(model)
+    lab = m.labels
+    n_eta, n_z = int(m.n_eta), int(m.n_z)
+    tr = load_trajectory(traj, sizes=(m.n_q, n_z))
     t, dd, zr = tr["t"], tr["d_des"], tr["z_ref"]
-    fig = Figure(figsize=(9.0, 8.5), layout="constrained")
-    ax_d, ax_w, ax_j = fig.subplots(3, 1, sharex=True)
+    colors = component_colors(max(n_z, 3))
+    wheels, joints = list(range(n_eta)), list(range(n_eta, n_z))
+    fig = Figure(figsize=(9.0, 8.5 if joints else 6.0), layout="constrained")
+    axs = fig.subplots(3 if joints else 2, 1, sharex=True)
+    ax_d, ax_w = axs[0], axs[1]
     for j in range(3):
-        ax_d.plot(t, dd[:, j], color=COLORS[j], lw=1.3, label=f"$d_{{d,{j + 1}}}$")
+        ax_d.plot(t, dd[:, j], color=colors[j], lw=1.3, label=f"$d_{{d,{j + 1}}}$")
     ax_d.set_ylabel("$d_d$ [m]")
     ax_d.set_title("(a) desired position with respect to the path, $d_d$", loc="left", fontsize=10)
-    for j in (0, 1):
-        ax_w.plot(t, zr[:, j], color=COLORS[j], lw=1.3, label=f"$z_{{ref,{j + 1}}} = {Z_NAMES[j]}$")
-    ax_w.set_ylabel(r"$z_{ref,1..2}$ [rad/s]")
+    for j in wheels:
+        ax_w.plot(
+            t, zr[:, j], color=colors[j], lw=1.3, label=f"$z_{{ref,{j + 1}}} = {lab.z_tex[j]}$"
+        )
+    ax_w.set_ylabel(f"$z_{{ref,{_span(1, n_eta)}}}$ [{_units_text(lab.z_units[:n_eta])}]")
     ax_w.set_title(
         "(b) reference velocities $z_{ref}$ (kinematic law, eq. 26): wheels",
         loc="left",
         fontsize=10,
     )
-    for j in (2, 3, 4):
-        ax_j.plot(
-            t,
-            zr[:, j],
-            color=COLORS[j],
-            lw=1.3,
-            label=f"$z_{{ref,{j + 1}}} = {Z_NAMES[j]}$ [{Z_UNITS[j]}]",
-        )
-    ax_j.set_ylabel(r"$z_{ref,3..5}$ [rad/s; m/s]")
-    ax_j.set_title("(c) reference velocities $z_{ref}$: arm joints", loc="left", fontsize=10)
+    if joints:
+        ax_j = axs[2]
+        for j in joints:
+            ax_j.plot(
+                t,
+                zr[:, j],
+                color=colors[j],
+                lw=1.3,
+                label=f"$z_{{ref,{j + 1}}} = {lab.z_tex[j]}$ [{_unit(lab.z_units[j])}]",
+            )
+        ax_j.set_ylabel(f"$z_{{ref,{_span(n_eta + 1, n_z)}}}$ [{_units_text(lab.z_units[n_eta:])}]")
+        ax_j.set_title("(c) reference velocities $z_{ref}$: arm joints", loc="left", fontsize=10)
     markers = _marker_handles(t, knot_times, approach_duration)
-    for ax in (ax_d, ax_w, ax_j):
+    for ax in axs:
         _mark_times(ax, t, knot_times, approach_duration)
         ax.grid(alpha=0.3)
         lines = [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
@@ -490,21 +589,24 @@ def plot_reference(
             fontsize=8,
             loc="center left",
             bbox_to_anchor=(1.01, 0.5),
+            ncols=_legend_cols(len(lines)),
         )
     _add_u_axis(ax_d, t, tr["path_param"])
-    ax_j.set_xlabel("time $t$ [s]")
+    axs[-1].set_xlabel("time $t$ [s]")
     if t.size > 1:
-        ax_j.set_xlim(t[0], t[-1])
+        axs[-1].set_xlim(t[0], t[-1])
     fig.suptitle(run_title(scenario_name, "reference signals"))
     _show_sparse_samples(fig)
     return fig
 
 
-def _log_abs(ax: Axes, t: np.ndarray, e: np.ndarray, labels: Sequence[str]) -> None:
+def _log_abs(
+    ax: Axes, t: np.ndarray, e: np.ndarray, labels: Sequence[str], colors: Sequence[str]
+) -> None:
     """|e| on a log scale, clipped at the float64 noise floor so zeros do not vanish."""
     for j in range(e.shape[1]):
         ax.semilogy(
-            t, np.maximum(np.abs(e[:, j]), _LOG_FLOOR), color=COLORS[j], lw=0.9, label=labels[j]
+            t, np.maximum(np.abs(e[:, j]), _LOG_FLOOR), color=colors[j], lw=0.9, label=labels[j]
         )
     top = max(float(np.abs(e).max()), 10 * _LOG_FLOOR)
     ax.set_ylim(max(_LOG_FLOOR, float(np.maximum(np.abs(e), _LOG_FLOOR).min()) / 3), top * 3)
@@ -514,6 +616,7 @@ def _log_abs(ax: Axes, t: np.ndarray, e: np.ndarray, labels: Sequence[str]) -> N
 def plot_errors(
     traj: Mapping[str, Any],
     *,
+    model: MobileManipulator | None = None,
     knot_times: Sequence[float] = (),
     approach_duration: float | None = None,
     zoom_s: float = 1.0,
@@ -528,6 +631,8 @@ def plot_errors(
     ----------
     traj : Mapping[str, array_like]
         Trajectory arrays; uses ``t, d, d_des, z, z_ref``.
+    model : MobileManipulator, optional
+        The robot (sizes, names and units of ``z``); the reference robot by default.
     knot_times : sequence of float
         Drawn as dashed vertical lines.
     approach_duration : float, optional
@@ -541,15 +646,21 @@ def plot_errors(
     -------
     matplotlib.figure.Figure
     """
-    tr = load_trajectory(traj)
+    m = _model(model)
+    lab = m.labels
+    n_z = int(m.n_z)
+    tr = load_trajectory(traj, sizes=(m.n_q, n_z))
     t = tr["t"]
     e_d = tr["d_des"] - tr["d"]
     e_z = tr["z"] - tr["z_ref"]
     zoom = t <= t[0] + zoom_s
+    colors = component_colors(max(n_z, 3))
     lab_d = [f"$e_{{d,{j + 1}}}$" for j in range(3)]
-    lab_z = [f"$e_{{z,{j + 1}}}$ (${Z_NAMES[j]}$)" for j in range(5)]
+    lab_z = [f"$e_{{z,{j + 1}}}$ (${lab.z_tex[j]}$)" for j in range(n_z)]
+    # Up to a handful of entries the zoom's legend fits inside it; more go beside it.
+    outside = n_z > 6
 
-    fig = Figure(figsize=(11.0, 7.5), layout="constrained")
+    fig = Figure(figsize=(12.5 if outside else 11.0, 7.5), layout="constrained")
     axs = fig.subplots(2, 2, gridspec_kw={"width_ratios": [2.2, 1.0]})
     rows = (
         (e_d, lab_d, "path-following errors $e_d = d_d - d$", "m", "m"),
@@ -557,27 +668,35 @@ def plot_errors(
             e_z,
             lab_z,
             "velocity errors $e_z = z - z_{ref}$",
-            "rad/s; m/s for $e_{z,4}$",
-            "rad/s; m/s",
+            _mixed_units(lab.z_units, "e_z"),
+            _units_text(lab.z_units),
         ),
     )
     for row, (e, labels, name, unit, unit_short) in enumerate(rows):
         ax_log, ax_lin = axs[row]
         tag = "(a)" if row == 0 else "(b)"
-        _log_abs(ax_log, t, e, labels)
+        _log_abs(ax_log, t, e, labels, colors)
         _mark_times(ax_log, t, knot_times, approach_duration)
         ax_log.set_ylabel(f"$|e|$ [{unit}]")
         ax_log.set_title(f"{tag} {name}, whole run (log scale)", loc="left", fontsize=10)
         if t.size > 1:
             ax_log.set_xlim(t[0], t[-1])
         for j in range(e.shape[1]):
-            ax_lin.plot(t[zoom], e[zoom, j], color=COLORS[j], lw=1.1, label=labels[j])
+            ax_lin.plot(t[zoom], e[zoom, j], color=colors[j], lw=1.1, label=labels[j])
         # Right-aligned: a scientific-notation offset text sits at the top left.
         ax_lin.set_title(f"first {zoom_s:g} s (linear)", loc="right", fontsize=10)
         ax_lin.set_ylabel(f"$e$ [{unit_short}]")
         ax_lin.grid(alpha=0.3)
         ax_lin.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
-        ax_lin.legend(fontsize=8, loc="best", ncols=1)
+        if outside and row == 1:
+            ax_lin.legend(
+                fontsize=8,
+                loc="center left",
+                bbox_to_anchor=(1.02, 0.5),
+                ncols=_legend_cols(e.shape[1]),
+            )
+        else:
+            ax_lin.legend(fontsize=8, loc="best", ncols=1)
     axs[0, 0].legend(
         handles=[*axs[0, 0].get_lines()[:3], *_marker_handles(t, knot_times, approach_duration)],
         fontsize=8,
@@ -594,21 +713,26 @@ def plot_errors(
 def plot_controls(
     traj: Mapping[str, Any],
     *,
+    model: MobileManipulator | None = None,
     knot_times: Sequence[float] = (),
     approach_duration: float | None = None,
     skip_s: float = 1.0,
     scenario_name: str = "",
 ) -> Figure:
-    """Control signals (eq. 27): torques in one panel, the prismatic force in another (Fig. 9a/15).
+    """Control signals (eq. 27): torques in one panel, forces (prismatic joints) in another
+    (Fig. 9a/15).
 
-    When the initial transient is several times larger than anything after ``skip_s``, the
-    y-limits follow the rest of the run (so knot spikes stay readable) and the clipped
-    peak is written in the panel.
+    One panel per unit of the inputs (a robot without prismatic joints has one). When the
+    initial transient is several times larger than anything after ``skip_s``, the y-limits
+    follow the rest of the run (so knot spikes stay readable) and the clipped peak is
+    written in the panel.
 
     Parameters
     ----------
     traj : Mapping[str, array_like]
         Trajectory arrays; uses ``t, controls``.
+    model : MobileManipulator, optional
+        The robot (sizes, names and units of ``u``); the reference robot by default.
     knot_times : sequence of float
         Drawn as dashed vertical lines.
     approach_duration : float, optional
@@ -622,35 +746,41 @@ def plot_controls(
     -------
     matplotlib.figure.Figure
     """
-    tr = load_trajectory(traj)
+    m = _model(model)
+    lab = m.labels
+    tr = load_trajectory(traj, sizes=(m.n_q, m.n_z))
     t, u = tr["t"], tr["controls"]
-    torque_idx = (0, 1, 2, 4)
-    fig = Figure(figsize=(10.0, 7.0), layout="constrained")
-    ax_t, ax_f = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [1.4, 1.0]})
-    for j in torque_idx:
-        ax_t.plot(t, u[:, j], color=COLORS[j], lw=1.0, label=f"$u_{j + 1} = {U_NAMES[j]}$")
-    ax_f.plot(t, u[:, 3], color=COLORS[3], lw=1.0, label=f"$u_4 = {U_NAMES[3]}$")
-    ax_t.set_ylabel("torque [N·m]")
-    ax_f.set_ylabel("force [N]")
-    ax_t.set_title("(a) wheels and revolute joints", loc="left", fontsize=10)
-    ax_f.set_title("(b) prismatic joint", loc="left", fontsize=10)
+    colors = component_colors(max(int(m.n_z), 3))
+    groups = _input_groups(lab.u_units)
+    ratios = [1.4] + [1.0] * (len(groups) - 1)
+    fig = Figure(figsize=(10.0, 4.0 + 3.0 * (len(groups) - 1)), layout="constrained")
+    axs = np.atleast_1d(
+        fig.subplots(len(groups), 1, sharex=True, gridspec_kw={"height_ratios": ratios})
+    )
     markers = _marker_handles(t, knot_times, approach_duration)
-    for ax, cols in ((ax_t, torque_idx), (ax_f, (3,))):
+    for k, (ax, (unit, cols)) in enumerate(zip(axs, groups, strict=True)):
+        for j in cols:
+            ax.plot(t, u[:, j], color=colors[j], lw=1.0, label=f"$u_{{{j + 1}}} = {lab.u_tex[j]}$")
+        title, ylabel = _input_kind(unit, len(cols))
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"({chr(ord('a') + k)}) {title}", loc="left", fontsize=10)
         _mark_times(ax, t, knot_times, approach_duration)
         ax.grid(alpha=0.3)
-        lim = _robust_limits(t, u[:, list(cols)], skip_s)
+        lim = _robust_limits(t, u[:, cols], skip_s)
         if lim is not None:
             ax.set_ylim(*lim)
-            _clip_note(
-                ax, t, u[:, list(cols)], [U_NAMES[j] for j in cols], "N" if cols == (3,) else "N·m"
-            )
+            _clip_note(ax, t, u[:, cols], [lab.u_tex[j] for j in cols], _unit(unit))
         lines = [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
         ax.legend(
-            handles=lines + markers, fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5)
+            handles=lines + markers,
+            fontsize=8,
+            loc="center left",
+            bbox_to_anchor=(1.01, 0.5),
+            ncols=_legend_cols(len(lines)),
         )
-    ax_f.set_xlabel("time $t$ [s]")
+    axs[-1].set_xlabel("time $t$ [s]")
     if t.size > 1:
-        ax_f.set_xlim(t[0], t[-1])
+        axs[-1].set_xlim(t[0], t[-1])
     fig.suptitle(run_title(scenario_name, "control signals $u$"))
     _show_sparse_samples(fig)
     return fig
@@ -659,6 +789,7 @@ def plot_controls(
 def plot_controls_knots(
     traj: Mapping[str, Any],
     *,
+    model: MobileManipulator | None = None,
     knot_times: Sequence[float] = (),
     knot_params: Sequence[float] | None = None,
     window_s: float = 0.3,
@@ -668,12 +799,15 @@ def plot_controls_knots(
     """Zooms of every control around each knot, so a jump there is visible (Fig. 9b).
 
     One column per knot (wrapping after ``max_cols``), each with the torques above and the
-    prismatic force below, over ``t_k ± window_s`` clipped to the run.
+    forces of the prismatic joints below (one panel per unit of the inputs), over
+    ``t_k ± window_s`` clipped to the run.
 
     Parameters
     ----------
     traj : Mapping[str, array_like]
         Trajectory arrays; uses ``t, controls``.
+    model : MobileManipulator, optional
+        The robot (sizes, names and units of ``u``); the reference robot by default.
     knot_times : sequence of float
         Knot crossing times; a knot outside the run gets an empty, labelled cell.
     knot_params : sequence of float, optional
@@ -689,13 +823,18 @@ def plot_controls_knots(
     -------
     matplotlib.figure.Figure
     """
-    tr = load_trajectory(traj)
+    m = _model(model)
+    lab = m.labels
+    tr = load_trajectory(traj, sizes=(m.n_q, m.n_z))
     t, u = tr["t"], tr["controls"]
+    colors = component_colors(max(int(m.n_z), 3))
+    groups = _input_groups(lab.u_units)
     knots = [float(k) for k in knot_times]
     n = max(len(knots), 1)
     ncols = min(n, max_cols)
     nrows = -(-n // ncols)
-    fig = Figure(figsize=(3.1 * ncols + 1.6, 4.2 * nrows + 0.6), layout="constrained")
+    cell_h = 4.2 if len(groups) > 1 else 3.0
+    fig = Figure(figsize=(3.1 * ncols + 1.6, cell_h * nrows + 0.6), layout="constrained")
     if not knots:
         fig.set_size_inches(6.0, 2.5)
         ax = fig.add_subplot()
@@ -704,18 +843,20 @@ def plot_controls_knots(
         fig.suptitle(run_title(scenario_name, "controls at the knots"))
         return fig
     grid = fig.add_gridspec(nrows, ncols)
-    torque_idx = (0, 1, 2, 4)
+    ratios = [1.4] + [1.0] * (len(groups) - 1)
     for k, tk in enumerate(knots):
-        cell = grid[k // ncols, k % ncols].subgridspec(2, 1, height_ratios=[1.4, 1.0], hspace=0.0)
-        ax_t = fig.add_subplot(cell[0])
-        ax_f = fig.add_subplot(cell[1], sharex=ax_t)
+        cell = grid[k // ncols, k % ncols].subgridspec(
+            len(groups), 1, height_ratios=ratios, hspace=0.0
+        )
+        axs = [fig.add_subplot(cell[0])]
+        axs += [fig.add_subplot(cell[i], sharex=axs[0]) for i in range(1, len(groups))]
         u_txt = (
             f", u = {knot_params[k]:g}" if knot_params is not None and k < len(knot_params) else ""
         )
-        ax_t.set_title(f"knot {k + 1}: t = {tk:.3g} s{u_txt}", fontsize=9)
+        axs[0].set_title(f"knot {k + 1}: t = {tk:.3g} s{u_txt}", fontsize=9)
         lo, hi = tk - window_s, tk + window_s
         sel = (t >= lo) & (t <= hi)
-        for ax in (ax_t, ax_f):
+        for ax in axs:
             ax.axvline(tk, **_KNOT_STYLE)
             # Shade the part of the window the run does not cover (a knot near its edge).
             if t[0] > lo:
@@ -724,9 +865,9 @@ def plot_controls_knots(
                 ax.axvspan(max(t[-1], lo), hi, color="0.9", lw=0, zorder=-1)
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=7)
-        ax_t.set_xlim(lo, hi)
+        axs[0].set_xlim(lo, hi)
         if not sel.any():
-            for ax in (ax_t, ax_f):
+            for ax in axs:
                 ax.text(
                     0.5,
                     0.5,
@@ -738,22 +879,27 @@ def plot_controls_knots(
                 )
                 ax.set_yticks([])
         else:
-            for j in torque_idx:
-                ax_t.plot(t[sel], u[sel, j], color=COLORS[j], lw=1.1)
-            ax_f.plot(t[sel], u[sel, 3], color=COLORS[3], lw=1.1)
-            for ax in (ax_t, ax_f):
+            for ax, (_, cols) in zip(axs, groups, strict=True):
+                for j in cols:
+                    ax.plot(t[sel], u[sel, j], color=colors[j], lw=1.1)
                 # Absolute values read better than an offset when comparing two sides.
                 ax.yaxis.get_major_formatter().set_useOffset(False)
-        ax_t.tick_params(labelbottom=False)
-        ax_f.set_xlabel("t [s]", fontsize=8)
+        for ax in axs[:-1]:
+            ax.tick_params(labelbottom=False)
+        axs[-1].set_xlabel("t [s]", fontsize=8)
         if k % ncols == 0:
-            ax_t.set_ylabel("torque [N·m]", fontsize=8)
-            ax_f.set_ylabel("force [N]", fontsize=8)
+            for ax, (unit, cols) in zip(axs, groups, strict=True):
+                ax.set_ylabel(_input_kind(unit, len(cols))[1], fontsize=8)
     handles = [
-        Line2D([], [], color=COLORS[j], lw=1.5, label=f"$u_{j + 1} = {U_NAMES[j]}$")
-        for j in range(5)
+        Line2D([], [], color=colors[j], lw=1.5, label=f"$u_{{{j + 1}}} = {lab.u_tex[j]}$")
+        for j in range(int(m.n_z))
     ] + [Line2D([], [], label="knot", **_KNOT_STYLE)]
-    fig.legend(handles=handles, loc="outside right center", fontsize=8)
+    fig.legend(
+        handles=handles,
+        loc="outside right center",
+        fontsize=8,
+        ncols=-(-len(handles) // (2 * _LEGEND_ROWS)),
+    )
     fig.suptitle(run_title(scenario_name, f"controls around the knots (±{window_s:g} s)"))
     _show_sparse_samples(fig)
     return fig
@@ -794,7 +940,7 @@ def write_run_figures(
     frame: str = "frenet",
     path_xyz: np.ndarray | None = None,
     path_u: np.ndarray | None = None,
-    params: Any = None,
+    model: MobileManipulator | None = None,
     snapshots: bool = True,
     dpi: float = DPI,
 ) -> list[Path]:
@@ -821,9 +967,10 @@ def write_run_figures(
         The dense desired path; defaults to the run's frame origins ``r``.
     path_u : numpy.ndarray, shape (M,), optional
         Parameter values of ``path_xyz`` (knots beyond a partial run still get marked).
-    params : dataclass, mapping or None
-        Robot parameters for ``robot-snapshots.png`` (see
-        :class:`pathfollow.viz.robot_drawing.RobotShape`); None means the reference robot.
+    model : MobileManipulator, optional
+        The robot that ran: its sizes and the names and units of ``q``, ``z`` and ``u``
+        label the figures, its frames and shapes draw ``robot-snapshots.png``. None means
+        the reference robot.
     snapshots : bool
         Also write ``robot-snapshots.png`` (the robot at five instants).
     dpi : float
@@ -834,12 +981,14 @@ def write_run_figures(
     list of pathlib.Path
         The files written, in the order of :data:`RUN_FIGURE_NAMES` (then the snapshot).
     """
-    tr = load_trajectory(traj)
+    m = _model(model)
+    tr = load_trajectory(traj, sizes=(m.n_q, m.n_z))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     knots = list(knot_times)
     xyz = None if path_xyz is None else np.asarray(path_xyz, dtype=float)
     common = {"scenario_name": scenario_name}
+    robot = {"model": m, **common}
     builders = {
         "path-3d.png": lambda: plot_path_3d(
             tr, path_xyz=xyz, knot_times=knots, knot_params=knot_params, path_u=path_u, **common
@@ -849,16 +998,16 @@ def write_run_figures(
             tr, knot_times=knots, frame=frame, **common
         ),
         "reference.png": lambda: plot_reference(
-            tr, knot_times=knots, approach_duration=approach_duration, **common
+            tr, knot_times=knots, approach_duration=approach_duration, **robot
         ),
         "errors.png": lambda: plot_errors(
-            tr, knot_times=knots, approach_duration=approach_duration, **common
+            tr, knot_times=knots, approach_duration=approach_duration, **robot
         ),
         "controls.png": lambda: plot_controls(
-            tr, knot_times=knots, approach_duration=approach_duration, **common
+            tr, knot_times=knots, approach_duration=approach_duration, **robot
         ),
         "controls-knots.png": lambda: plot_controls_knots(
-            tr, knot_times=knots, knot_params=knot_params, **common
+            tr, knot_times=knots, knot_params=knot_params, **robot
         ),
     }
     written = [save_figure(build(), out / name, dpi=dpi) for name, build in builders.items()]
@@ -867,7 +1016,7 @@ def write_run_figures(
             write_snapshot(
                 tr,
                 out / "robot-snapshots.png",
-                params=params,
+                model=m,
                 path_xyz=xyz,
                 scenario_name=scenario_name,
                 dpi=dpi,

@@ -28,13 +28,13 @@ POLYGON_STYLE: dict[str, Any] = {"color": "0.35", "ls": "--", "lw": 0.9}
 KNOT_LINE_STYLE: dict[str, Any] = {"color": "0.5", "ls": ":", "lw": 0.9, "zorder": 0}
 
 #: The arrays of ``trajectory.npz`` (docs/results.md) that run figures read, and their shapes
-#: after the sample axis.
-TRAJECTORY_SHAPES: dict[str, tuple[int, ...]] = {
+#: after the sample axis; ``"n_q"`` and ``"n_z"`` stand for the robot's sizes.
+TRAJECTORY_SHAPES: dict[str, tuple[int | str, ...]] = {
     "t": (),
-    "q": (6,),
-    "z": (5,),
-    "controls": (5,),
-    "z_ref": (5,),
+    "q": ("n_q",),
+    "z": ("n_z",),
+    "controls": ("n_z",),
+    "z_ref": ("n_z",),
     "d": (3,),
     "d_des": (3,),
     "path_param": (),
@@ -56,7 +56,9 @@ def run_title(scenario_name: str, what: str) -> str:
     return f"{scenario_name} — {what}" if scenario_name else what
 
 
-def load_trajectory(traj: Mapping[str, Any]) -> dict[str, np.ndarray]:
+def load_trajectory(
+    traj: Mapping[str, Any], sizes: tuple[int, int] | None = None
+) -> dict[str, np.ndarray]:
     """Check and convert a trajectory mapping to float arrays.
 
     Parameters
@@ -64,6 +66,9 @@ def load_trajectory(traj: Mapping[str, Any]) -> dict[str, np.ndarray]:
     traj : Mapping[str, array_like]
         The arrays of ``trajectory.npz`` (a dict or an open ``np.load`` file). Extra keys
         are kept as they are.
+    sizes : (int, int), optional
+        The robot's ``(n_q, n_z)`` (``model.n_q, model.n_z``). Without them they are read
+        off ``q`` and ``z``, and only checked for agreement between the arrays.
 
     Returns
     -------
@@ -83,10 +88,22 @@ def load_trajectory(traj: Mapping[str, Any]) -> dict[str, np.ndarray]:
     n = int(np.asarray(traj["t"]).shape[0]) if np.ndim(traj["t"]) == 1 else -1
     if n < 1:
         raise ValueError("trajectory 't' must be a non-empty 1-D array")
+    named: dict[str, int | str]
+    if sizes is None:
+        # A 1-D q or z then fails below against the size's name.
+        named = {
+            f"n_{k}": np.shape(traj[k])[1] if np.ndim(traj[k]) == 2 else f"n_{k}"
+            for k in ("q", "z")
+        }
+    else:
+        named = {"n_q": int(sizes[0]), "n_z": int(sizes[1])}
     for key, tail in TRAJECTORY_SHAPES.items():
         arr = np.asarray(traj[key], dtype=float)
-        if arr.shape != (n, *tail):
-            raise ValueError(f"trajectory '{key}' has shape {arr.shape}, expected {(n, *tail)}")
+        shape = (n, *(named.get(d, d) if isinstance(d, str) else d for d in tail))
+        if arr.shape != shape:
+            robot_sized = any(isinstance(d, str) for d in tail)
+            hint = " (the model's n_q, n_z)" if sizes is not None and robot_sized else ""
+            raise ValueError(f"trajectory '{key}' has shape {arr.shape}, expected {shape}{hint}")
         out[key] = arr
     for key in traj:
         if key not in out:
