@@ -204,3 +204,18 @@ def test_scenario_urdf_keys(tmp_path):
     assert info.value.field == "robot.end_effector"
     with pytest.raises(InputError, match=r"robot\.base\.mas"):
         scenario_from_mapping(base | {"robot": {"model": "tiago", "base": {"mas": 1.0}}})
+
+
+@pytest.mark.parametrize("build", [tiago, ur5_on_base], ids=["tiago", "ur5"])
+def test_urdf_newton_euler_coriolis_equals_christoffel_symbols(build):
+    from pathfollow.robot.reduction import christoffel_product, coriolis_product
+
+    model = build()
+    rng = np.random.default_rng(6)
+    q, a, b = (jnp.asarray(rng.normal(size=(20, model.n_q))) for _ in range(3))
+    fast = jax.vmap(lambda q, a, b: coriolis_product(model, q, a, b))(q, a, b)
+    slow = jax.vmap(lambda q, a, b: christoffel_product(model, q, a, b))(q, a, b)
+    swapped = jax.vmap(lambda q, a, b: coriolis_product(model, q, b, a))(q, a, b)
+    scale = float(jnp.abs(slow).max())
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(fast, swapped, rtol=0, atol=1e-12 * scale)

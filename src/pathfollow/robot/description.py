@@ -261,6 +261,18 @@ class MobileManipulator(eqx.Module):
         masses, _ = self.body_inertias()
         return -jnp.sum(masses * (positions * self.gravity()).sum(axis=-1))
 
+    def coriolis_product(self, q: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array | None:
+        """``C(q, a) b`` if the description has a faster route than Christoffel symbols.
+
+        ``C(q, a) b`` is symmetric in ``a, b`` (Christoffel symbols are). None (the default):
+        :func:`pathfollow.robot.reduction.christoffel_product` is used.
+
+        Parameters
+        ----------
+        q, a, b : jax.Array, shape (n_q,)
+        """
+        return None
+
     def armature(self) -> jax.Array | None:
         """Inertia felt along each auxiliary velocity beyond the bodies' (wheel spin), or None.
 

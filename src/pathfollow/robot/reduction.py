@@ -168,6 +168,8 @@ def coriolis_product(
 ) -> jax.Array:
     """``C(q, a) b`` from Christoffel symbols without forming the (n_q, n_q, n_q) tensor.
 
+    A description may provide its own (:meth:`MobileManipulator.coriolis_product`, e.g.
+    from Newton-Euler bias accelerations); otherwise
     ``(C(q, a) b)_i = 1/2 [(DQ[a] b)_i + (DQ[b] a)_i - d_i (b^T Q(q) a)]``, where ``DQ[v]``
     is the derivative of ``Q(q)`` along ``v``: two ``jax.jvp`` and one gradient.
 
@@ -179,6 +181,16 @@ def coriolis_product(
     -------
     jax.Array, shape (n_q,)
     """
+    own = model.coriolis_product(q, a, b)
+    if own is not None:
+        return own
+    return christoffel_product(model, q, a, b)
+
+
+def christoffel_product(
+    model: MobileManipulator, q: jax.Array, a: jax.Array, b: jax.Array
+) -> jax.Array:
+    """``C(q, a) b`` from the derivatives of ``Q(q)`` (the route every description has)."""
 
     def mass(x: jax.Array) -> jax.Array:
         return mass_matrix(model, x)

@@ -218,17 +218,12 @@ class UrdfMobileManipulator(MobileManipulator):
         """Masses (n_f,) and inertias about the centres of mass, frame axes (n_f, 3, 3)."""
         return self.masses, self.inertias
 
-    def mass_matrix(self, q: jax.Array) -> jax.Array:
-        """``Q(q) = sum_b m_b Jv_b^T Jv_b + Jw_b^T I_b^world Jw_b`` with geometric Jacobians.
+    def _jacobians(self, q: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """Bodies' rotations (n_b, 3, 3) and geometric Jacobians: linear velocity of the
+        centre of mass and world angular velocity, each (n_b, 3, n_q).
 
-        The columns of the body Jacobians come from the joints' world axes and origins
-        (revolute: ``w x (c_b - o_j), w``; prismatic: ``w, 0``), so no derivative of the
-        kinematics is taken here; tests hold it equal to the energy route of
-        :class:`~pathfollow.robot.description.MobileManipulator` and to Pinocchio.
-
-        Returns
-        -------
-        jax.Array, shape (n_q, n_q)
+        Columns come from the joints' world axes and origins (revolute:
+        ``w x (c_b - o_j), w``; prismatic: ``w, 0``); no derivative of the kinematics.
         """
         rot, org, w, o = self._frames(q)
         c = org + jnp.einsum("bij,bj->bi", rot, self.coms)
@@ -250,12 +245,59 @@ class UrdfMobileManipulator(MobileManipulator):
             else:
                 jv.append(m * _cross(jnp.broadcast_to(w[j], (n_b, 3)), c - o[j]))
                 jw.append(m * w[j])
-        jv_a = jnp.stack(jv, axis=-1)  # (n_b, 3, n_q)
-        jw_a = jnp.stack(jw, axis=-1)
+        return rot, jnp.stack(jv, axis=-1), jnp.stack(jw, axis=-1)
+
+    def mass_matrix(self, q: jax.Array) -> jax.Array:
+        """``Q(q) = sum_b m_b Jv_b^T Jv_b + Jw_b^T I_b^world Jw_b`` with geometric Jacobians.
+
+        Tests hold it equal to the energy route of
+        :class:`~pathfollow.robot.description.MobileManipulator` and to Pinocchio.
+
+        Returns
+        -------
+        jax.Array, shape (n_q, n_q)
+        """
+        rot, jv_a, jw_a = self._jacobians(q)
         inertia_world = jnp.einsum("bij,bjk,blk->bil", rot, self.inertias, rot)
         trans = jnp.einsum("b,bik,bil->kl", self.masses, jv_a, jv_a)
         spin = jnp.einsum("bik,bij,bjl->kl", jw_a, inertia_world, jw_a)
         return trans + spin
+
+    def coriolis_product(self, q: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
+        """``C(q, a) b`` from Newton-Euler bias terms, by polarization.
+
+        Along a velocity ``v`` the bodies' bias accelerations are ``Jdot v`` (one
+        ``jax.jvp`` of the Jacobians) and the velocity-quadratic force is
+        ``h(v) = sum_b Jv^T m Jdot_v v + Jw^T (I Jdot_w v + omega x I omega)`` (world frame);
+        ``C(q, a) b`` is the symmetric bilinear form of ``h``:
+        ``(h(a + b) - h(a - b)) / 4``. About a third of the cost of the Christoffel route
+        on TIAGo; tests hold the two equal.
+
+        Parameters
+        ----------
+        q, a, b : jax.Array, shape (n_q,)
+
+        Returns
+        -------
+        jax.Array, shape (n_q,)
+        """
+
+        def applied(x: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array]:
+            _, jv_a, jw_a = self._jacobians(x)
+            return jnp.einsum("bik,k->bi", jv_a, v), jnp.einsum("bik,k->bi", jw_a, v)
+
+        rot, jv_a, jw_a = self._jacobians(q)
+        inertia_world = jnp.einsum("bij,bjk,blk->bil", rot, self.inertias, rot)
+
+        def quadratic(v: jax.Array) -> jax.Array:
+            (_, omega), (acc, alpha) = jax.jvp(lambda x: applied(x, v), (q,), (v,))
+            i_omega = jnp.einsum("bij,bj->bi", inertia_world, omega)
+            torque = jnp.einsum("bij,bj->bi", inertia_world, alpha) + _cross(omega, i_omega)
+            force = self.masses[:, None] * acc
+            return jnp.einsum("bik,bi->k", jv_a, force) + jnp.einsum("bik,bi->k", jw_a, torque)
+
+        both = jax.vmap(quadratic)(jnp.stack([a + b, a - b]))
+        return 0.25 * (both[0] - both[1])
 
     def gravity(self) -> jax.Array:
         """Gravitational acceleration in the world frame, shape (3,)."""
