@@ -16,7 +16,7 @@ demo: $(STAMP)
 	$(BIN)/pathfollow paper --out results/paper
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --durations=15
 
 # The site lands in docs/_build/html (index.html); any warning fails the build.
 docs: $(STAMP)

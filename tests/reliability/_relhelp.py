@@ -215,10 +215,15 @@ def synthetic_trajectory(n: int, marker: int, seed: int = 0) -> dict[str, np.nda
 
 def loop_version(marker: int, n: int) -> Any:
     """Version ``marker`` of the write-loop's results (a completed run, no figures)."""
+    from types import SimpleNamespace
+
+    from pathfollow.robot import unicycle_rpr
     from pathfollow.runner import RunResult
 
     summary = {"scenario": "loop", "completed": True, "marker": marker}
-    return RunResult(None, synthetic_trajectory(n, marker), summary, None)  # type: ignore[arg-type]
+    # Writing needs only the model's labels from the setup (the CSV header).
+    setup = SimpleNamespace(controller=SimpleNamespace(model=unicycle_rpr()))
+    return RunResult(setup, synthetic_trajectory(n, marker), summary, None)  # type: ignore[arg-type]
 
 
 def temp_files(folder: Path) -> list[Path]:

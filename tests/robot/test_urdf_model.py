@@ -219,3 +219,17 @@ def test_urdf_newton_euler_coriolis_equals_christoffel_symbols(build):
     scale = float(jnp.abs(slow).max())
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(fast, swapped, rtol=0, atol=1e-12 * scale)
+
+
+def test_a_payload_on_a_urdf_robot_enters_its_coriolis_terms():
+    from pathfollow.robot.payload import with_payload
+    from pathfollow.robot.reduction import christoffel_product, coriolis_product
+
+    bare = ur5_on_base()
+    heavy = with_payload(bare, 2.0)
+    rng = np.random.default_rng(8)
+    q, a = (jnp.asarray(rng.normal(size=bare.n_q)) for _ in range(2))
+    with_load = coriolis_product(heavy, q, a, a)
+    np.testing.assert_allclose(with_load, christoffel_product(heavy, q, a, a), atol=1e-12)
+    # The payload's own share, 2 kg at the tool: not the bare robot's product.
+    assert float(jnp.abs(with_load - coriolis_product(bare, q, a, a)).max()) > 1e-3

@@ -50,6 +50,11 @@ def _payload_class(base: type) -> type:
             lift = jnp.sum(self.gravity() * self.guidance_point(q))
             return self.bare().potential(q) - self.payload_mass * lift
 
+        def coriolis_product(self, q: jax.Array, a: jax.Array, b: jax.Array) -> None:
+            # A base's own fast product (a URDF robot's Newton-Euler terms) knows nothing of
+            # the payload: the Christoffel symbols of the mass matrix above do.
+            return None
+
     WithPayload.__name__ = WithPayload.__qualname__ = f"{base.__name__}WithPayload"
     return WithPayload
 
