@@ -464,11 +464,38 @@ def simulate(setup: Setup) -> RunResult:
         **metrics,
         "wall_time_s": wall,
         "solver": solver_summary(opts, raw),
+        "robot": robot_summary(sc.robot.model, setup.controller.model, metrics),
     }
     if raw.status != "completed":
         summary["failure"] = failure_message(setup, raw, traj)
     summary["warnings"] = implausible(traj)
     return RunResult(setup, traj, summary, raw)
+
+
+def robot_summary(name: str, model: MobileManipulator, metrics: dict[str, Any]) -> dict[str, Any]:
+    """``summary.json``'s ``robot``: the inputs' names and units, and for a model with
+    effort limits (a URDF robot) the limits and the inputs whose peak exceeds them.
+
+    Limits are reported, not enforced: the peak after 1 s over the limit, per input.
+    """
+    labels = model.labels
+    out: dict[str, Any] = {
+        "model": name,
+        "n_q": int(model.n_q),
+        "n_z": int(model.n_z),
+        "inputs": list(labels.u),
+        "input_units": list(labels.u_units),
+    }
+    limits = getattr(model, "effort_limits", None)
+    if limits is not None:
+        out["effort_limits"] = [float(v) if np.isfinite(v) else None for v in limits]
+        peak = metrics.get("max_abs_control_after_1s") or []
+        out["over_effort_limit_after_1s"] = {
+            name: round(float(p) / float(lim), 3)
+            for name, p, lim in zip(labels.u, peak, limits, strict=False)
+            if np.isfinite(lim) and p > lim
+        }
+    return out
 
 
 #: Controls (N m or N) and velocities (rad/s or m/s) beyond anything a robot of this

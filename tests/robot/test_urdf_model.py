@@ -233,3 +233,21 @@ def test_a_payload_on_a_urdf_robot_enters_its_coriolis_terms():
     np.testing.assert_allclose(with_load, christoffel_product(heavy, q, a, a), atol=1e-12)
     # The payload's own share, 2 kg at the tool: not the bare robot's product.
     assert float(jnp.abs(with_load - coriolis_product(bare, q, a, a)).max()) > 1e-3
+
+
+def test_the_summary_names_the_inputs_and_reports_peaks_over_the_urdf_limits():
+    from pathfollow.robot import unicycle_rpr
+    from pathfollow.runner import robot_summary
+
+    peaks = [54.9, 55.0, 472.0, 86.0, 27.4, 2.68, 8.23, 0.0126, 0.209, 0.00023]
+    s = robot_summary("tiago", tiago(), {"max_abs_control_after_1s": peaks})
+    assert s["inputs"][:3] == ["tau_R", "tau_L", "f_torso_lift_joint"]
+    assert s["effort_limits"][:3] == [6.0, 6.0, 2000.0]
+    assert s["over_effort_limit_after_1s"] == {
+        "tau_R": 9.15,
+        "tau_L": 9.167,
+        "tau_arm_1_joint": 2.205,
+    }
+    ref = robot_summary("unicycle-rpr", unicycle_rpr(), {"max_abs_control_after_1s": [1.0] * 5})
+    assert ref["inputs"] == ["tau_R", "tau_L", "tau_1", "f_2", "tau_3"]
+    assert "effort_limits" not in ref  # the reference robot has none

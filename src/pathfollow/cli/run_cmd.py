@@ -113,7 +113,20 @@ def summary_table(s: dict[str, Any], out: Path) -> Table:
         "knot_control_jump",
         "wall_time_s",
     ):
-        table.add_row(key, _fmt(s[key]))
+        names = s.get("robot", {}).get("inputs")
+        if key == "max_abs_control_after_1s" and names and len(names) == len(s[key]):
+            # Named, so that ten inputs read as what they are.
+            table.add_row(
+                key, ", ".join(f"{n} {_fmt(v)}" for n, v in zip(names, s[key], strict=True))
+            )
+        else:
+            table.add_row(key, _fmt(s[key]))
+    over = s.get("robot", {}).get("over_effort_limit_after_1s")
+    if over:
+        table.add_row(
+            "over the effort limit (peak / limit)",
+            ", ".join(f"{n} {_fmt(v)}x" for n, v in over.items()) + " (reported, not enforced)",
+        )
     plant = s.get("plant", {"matches_model": True})
     if plant.get("matches_model", True) and not plant.get("forces"):
         table.add_row(
