@@ -25,35 +25,35 @@ def _deepest_link(path: Path) -> str:
 
 
 def _limit(value: float) -> str:
-    return "-" if not np.isfinite(value) else f"{value:.6g}"
+    return "-" if not np.isfinite(value) else f"{value:.4g}"
 
 
 def _model_tables(model: MobileManipulator, console: Console) -> None:
     labels = model.labels
-    joints = Table(title="coordinates q, velocities z and inputs u")
-    for column in ("q", "unit", "z", "u", "unit ", "lower", "upper", "max speed", "max effort"):
-        joints.add_column(column, justify="left" if column in ("q", "z", "u") else "right")
+    joints = Table(title="coordinates q and inputs u (z: the wheels' and joints' rates)")
+    for column in ("q", "u", "range", "max speed", "max effort"):
+        joints.add_column(column, justify="left" if column in ("q", "u") else "right")
     limits = getattr(model, "joint_limits", {})
     efforts = getattr(model, "effort_limits", None)
-    for i, name in enumerate(labels.q):
-        j = i - model.n_p + model.n_eta  # index in z of an arm joint
-        z = labels.z[j] if i >= model.n_p else (labels.z[i] if i < model.n_eta else "")
-        u = labels.u[j] if i >= model.n_p else (labels.u[i] if i < model.n_eta else "")
-        u_unit = (
-            labels.u_units[j] if i >= model.n_p else (labels.u_units[i] if i < model.n_eta else "")
-        )
-        lo, hi, v, e = limits.get(name, (np.inf, np.inf, np.inf, np.inf))
-        if i < model.n_eta and efforts is not None:
-            e = efforts[i]
-            v = model.velocity_limits[i]
+    speeds = getattr(model, "velocity_limits", None)
+    wheels = [(labels.z[i], labels.u[i], labels.u_units[i], i) for i in range(model.n_eta)]
+    for i, name in enumerate(labels.q[: model.n_p]):
+        joints.add_row(f"{name} ({labels.q_units[i]})", "", "", "", "")
+    for zname, uname, unit, i in wheels:
         joints.add_row(
-            name,
-            labels.q_units[i],
-            z,
-            u,
-            u_unit,
-            _limit(lo) if i >= model.n_p else "",
-            _limit(hi) if i >= model.n_p else "",
+            f"{zname} ({labels.z_units[i]})",
+            f"{uname} ({unit})",
+            "",
+            _limit(speeds[i]) if speeds is not None else "-",
+            _limit(efforts[i]) if efforts is not None else "-",
+        )
+    for k, name in enumerate(labels.q[model.n_p :]):
+        j = model.n_eta + k
+        lo, hi, v, e = limits.get(name, (np.inf, np.inf, np.inf, np.inf))
+        joints.add_row(
+            f"{name} ({labels.q_units[model.n_p + k]})",
+            f"{labels.u[j]} ({labels.u_units[j]})",
+            "-" if not (np.isfinite(lo) or np.isfinite(hi)) else f"{_limit(lo)}..{_limit(hi)}",
             _limit(v),
             _limit(e),
         )
