@@ -147,8 +147,16 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
     ),
     "reference.udot": (
         "1/s",
-        "Constant rate $\\dot u$ at which the frame origin $r(u)$ moves along the path; "
-        "$u(0) = a$ and the run ends when $u$ reaches $b$, at $t = (b - a)/\\dot u$.",
+        "Rate $\\dot u$ at which the frame origin $r(u)$ moves along the path (after the "
+        "soft start, `reference.udot_ramp`); $u(0) = a$ and the run ends when $u$ reaches "
+        "$b$, at $t = (b - a)/\\dot u + T_r / 2$.",
+    ),
+    "reference.udot_ramp": (
+        "s",
+        "Soft start $T_r$: $\\dot u$ rises from 0 to `udot` over $T_r$ along the quintic "
+        "blend (zero rate, acceleration and jerk at $t = 0$), and the law's null-space term "
+        "with it, so that $z_{ref}(0) = 0$ for a robot at rest and the torques start at "
+        "what holds it. 0 is the paper's step (its scenarios set 0). Default 2 s.",
     ),
     "reference.offset": (
         "m",
@@ -198,6 +206,41 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
         "$L^T (L L^T)^{-1}$ of the paper; $\\mu > 0$ gives damped least squares "
         "$L^T (L L^T + \\mu^2 I)^{-1}$, which trades path accuracy for bounded velocities "
         "near singular poses.",
+    ),
+    "controller.weights": (
+        "",
+        "A weight $w_i > 0$ per velocity in $z$: the law takes the weighted pseudo-inverse "
+        "$W^{-1} L^T (L W^{-1} L^T)^{-1}$, $W = \\mathrm{diag}(w)$, so a larger weight makes "
+        "that joint move less (the path constraint $L z = v$ still holds exactly). Not set: "
+        "all 1 (the paper).",
+    ),
+    "controller.nullspace": (
+        "",
+        "A secondary objective $H(q)$ descended in the law's null space: "
+        "$z_{ref} = L^\\#_W v + (I - L^\\#_W L) \\zeta$, "
+        "$\\zeta = -k W^{-1} G_f^T \\nabla H$. The path is followed as before; the arm's "
+        "free motion goes downhill in $H$.",
+    ),
+    "controller.nullspace.gain": ("1/s", "$k$, the rate of the null-space descent."),
+    "controller.nullspace.posture": (
+        "m, rad",
+        "Preferred arm joint values $q^{pref}$ (one per arm joint): "
+        "$H \\mathrel{+}= \\tfrac12 \\sum_i c_i (q_i - q_i^{pref})^2$.",
+    ),
+    "controller.nullspace.posture_weights": (
+        "",
+        "$c_i \\ge 0$ per arm joint (0: that joint is free). Not set: all 1.",
+    ),
+    "controller.nullspace.joint_limits": (
+        "",
+        "Weight $c_l$ of $\\frac{c_l}{2n} \\sum_i ((q_i - \\bar q_i)/(q_i^{max} - "
+        "q_i^{min}))^2$ over the arm joints with finite limits (a URDF robot's).",
+    ),
+    "controller.nullspace.manipulability": (
+        "",
+        "Weight $c_m$ of $-c_m \\log \\det(J_m J_m^T)$, $J_m = \\partial p / \\partial q_m$ "
+        "the arm's own Jacobian: it grows without bound at the arm's singular poses (the "
+        "reference robot's stretched pose).",
     ),
     "simulation.output_rate": (
         "Hz",

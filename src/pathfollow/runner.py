@@ -25,6 +25,7 @@ import numpy as np
 
 from pathfollow import __version__
 from pathfollow.control.controller import Gains, PathFollowingController
+from pathfollow.control.redundancy import Redundancy
 from pathfollow.control.references import Reference
 from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
@@ -217,6 +218,70 @@ def start_state(framed, model, u0: float, q0: np.ndarray) -> tuple[np.ndarray, n
     return s0.T @ (p0 - r0), p0, lam
 
 
+def _redundancy(scenario: Scenario, model: MobileManipulator) -> Redundancy | None:
+    """``controller.weights`` and ``controller.nullspace`` as a :class:`Redundancy`, or None
+    (neither given: the paper's minimum-norm law)."""
+    cs = scenario.controller
+    ns = cs.nullspace
+    if cs.weights is None and ns is None:
+        return None
+    n_m = int(model.n_m)
+    weights = np.ones(model.n_z) if cs.weights is None else np.asarray(cs.weights, float)
+    if weights.size != model.n_z:
+        raise InputError(
+            "controller.weights",
+            f"needs {model.n_z} values (one per velocity in z: {', '.join(model.labels.z)}), "
+            f"got {weights.size}",
+        )
+    posture, posture_w = np.zeros(n_m), np.zeros(n_m)
+    limits = 0.0
+    manip = 0.0
+    gain = 0.0
+    if ns is not None:
+        gain, limits, manip = ns.gain, ns.joint_limits, ns.manipulability
+        if ns.posture is not None:
+            posture = np.asarray(ns.posture, float)
+            if posture.size != n_m:
+                arm = ", ".join(model.labels.q[model.n_p :])
+                raise InputError(
+                    "controller.nullspace.posture",
+                    f"needs {n_m} values (one per arm joint: {arm}), got {posture.size}",
+                )
+            posture_w = np.ones(n_m)
+        if ns.posture_weights is not None:
+            posture_w = np.asarray(ns.posture_weights, float)
+            if posture_w.size != n_m:
+                raise InputError(
+                    "controller.nullspace.posture_weights",
+                    f"needs {n_m} values (one per arm joint), got {posture_w.size}",
+                )
+            if ns.posture is None:
+                raise InputError(
+                    "controller.nullspace.posture_weights", "needs controller.nullspace.posture"
+                )
+    bounds = getattr(model, "position_limits", None) or [(-np.inf, np.inf)] * n_m
+    lower = np.array([lo for lo, _ in bounds], float)
+    upper = np.array([hi for _, hi in bounds], float)
+    limited = (np.isfinite(lower) & np.isfinite(upper)).astype(float)
+    if limits > 0 and not limited.any():
+        raise InputError(
+            "controller.nullspace.joint_limits",
+            f"model {scenario.robot.model!r} has no joint position limits (a URDF robot's come "
+            "from its URDF)",
+        )
+    return Redundancy(
+        weights=jnp.asarray(weights),
+        gain=jnp.asarray(float(gain)),
+        posture=jnp.asarray(posture),
+        posture_weights=jnp.asarray(posture_w),
+        joint_limits=jnp.asarray(float(limits)),
+        lower=jnp.asarray(np.where(limited > 0, lower, 0.0)),
+        upper=jnp.asarray(np.where(limited > 0, upper, 1.0)),
+        limited=jnp.asarray(limited),
+        manipulability=jnp.asarray(float(manip)),
+    )
+
+
 def robot_model(scenario: Scenario) -> MobileManipulator:
     """The controller's model of the scenario's robot (``[robot]``), as :func:`prepare`
     builds it; also what labels and draws the results of a saved run."""
@@ -283,10 +348,13 @@ def prepare(scenario: Scenario) -> Setup:
         rs.approach.kind,
         None,
         jnp.asarray(rs.udot),
+        jnp.asarray(rs.udot_ramp),
     )
-    controller = PathFollowingController(model, framed, reference, gains)
+    controller = PathFollowingController(
+        model, framed, reference, gains, _redundancy(scenario, model)
+    )
     knot_params, _ = path.interior_knots
-    knot_times = (knot_params - a) / rs.udot
+    knot_times = np.array([reference.time_to_advance(float(k - a)) for k in knot_params])
     plant = _plant(scenario, model)
     disturbances = _disturbances(scenario, model, t_end)
     options = _options(scenario, t_end, knot_times)

@@ -176,8 +176,20 @@ class ReferenceSpec(_Strict):
     """``[reference]``: path-parameter rate and desired position relative to the path."""
 
     udot: PositiveFloat = 0.5
+    # New scenarios start softly; the paper's (and their variants) set 0: the paper's step.
+    udot_ramp: NonNegativeFloat = 2.0
     approach: ApproachSpec = Field(default_factory=ApproachSpec)
     offset: Vector3 = (0.0, 0.0, 0.0)
+
+
+class NullspaceSpec(_Strict):
+    """``controller.nullspace``: a secondary objective descended in the law's null space."""
+
+    gain: NonNegativeFloat = 1.0
+    posture: list[FiniteFloat] | None = None
+    posture_weights: list[NonNegativeFloat] | None = None
+    joint_limits: NonNegativeFloat = 0.0
+    manipulability: NonNegativeFloat = 0.0
 
 
 class ControllerSpec(_Strict):
@@ -188,6 +200,8 @@ class ControllerSpec(_Strict):
     zdot_ref: Literal["exact", "backward-difference"] = "exact"
     sample_time: NonNegativeFloat = 0.0
     damping: NonNegativeFloat = 0.0
+    weights: list[PositiveFloat] | None = None
+    nullspace: NullspaceSpec | None = None
 
     # Validated by hand before pydantic sees the union: its per-branch errors would report
     # "not a valid number" for a list with one bad entry.
@@ -275,7 +289,7 @@ class Scenario(_Strict):
         a, b = self.path.domain
         if self.path.knots is not None:
             a, b = _knot_domain(self.path.knots, self.path.degree, len(self.path.control_points))
-        return (b - a) / self.reference.udot
+        return (b - a) / self.reference.udot + 0.5 * self.reference.udot_ramp
 
 
 def _knot_domain(knots: list[float], degree: int, n_points: int) -> tuple[float, float]:

@@ -123,6 +123,9 @@ def test_a_continuous_run_stops_on_sigint(tmp_path: Path):
 def test_an_implausible_result_is_flagged(tmp_path: Path):
     data = copy.deepcopy(BASE)
     data["controller"]["Kd"] = 1e12
+    # The paper's step start: the initial velocity error times K_d is what explodes (a soft
+    # start begins with z = z_ref and asks for nothing implausible).
+    data["reference"]["udot_ramp"] = 0.0
     scenario = write_scenario(tmp_path, data)
     code, _, err, _ = _run(["run", str(scenario), "--out", str(tmp_path / "o"), "--no-figures",
                             "--no-animation"])  # fmt: skip

@@ -129,10 +129,12 @@ def summary_table(s: dict[str, Any], out: Path) -> Table:
         )
     plant = s.get("plant", {"matches_model": True})
     if plant.get("matches_model", True) and not plant.get("forces"):
-        table.add_row(
-            "lyapunov_residual (median, max)",
-            _fmt([s["lyapunov_residual"]["median"], s["lyapunov_residual"]["max"]]),
-        )
+        lyap = s["lyapunov_residual"]
+        if lyap.get("samples"):
+            table.add_row("lyapunov_residual (median, max)", _fmt([lyap["median"], lyap["max"]]))
+        else:
+            # e_z never rose above float64's resolution of the identity (a soft start).
+            table.add_row("lyapunov_residual", "n/a: e_z stayed at rounding level throughout")
     else:
         # Vdot = -e_z^T K_d e_z holds only when the plant is the model: no residual to show.
         diff = [f"{k} = {_fmt(v)}" for k, v in plant.get("params", {}).items()]

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 
 from pathfollow.control.laws import dynamic_torques, kinematic_law
 from pathfollow.control.projection import Projection, project
+from pathfollow.control.redundancy import Redundancy, redundant_solve
 from pathfollow.control.references import Reference
 from pathfollow.geometry.bspline import Side
 from pathfollow.geometry.frames import FramedPath
@@ -64,12 +65,18 @@ class ControlOutput(NamedTuple):
 
 
 class PathFollowingController(eqx.Module):
-    """Two-layer non-orthogonal Serret-Frenet path-following controller (paper §6)."""
+    """Two-layer non-orthogonal Serret-Frenet path-following controller (paper §6).
+
+    ``redundancy`` (optional) replaces the law's minimum-norm pseudo-inverse by a weighted
+    one plus a null-space descent (:mod:`pathfollow.control.redundancy`); None is the
+    paper's law exactly.
+    """
 
     model: eqx.Module
     path: FramedPath
     reference: Reference
     gains: Gains
+    redundancy: Redundancy | None = None
 
     def z_ref(
         self, q: jax.Array, u: jax.Array, t: jax.Array, side: Side = "right"
@@ -88,7 +95,12 @@ class PathFollowingController(eqx.Module):
         ref = self.reference
         proj = project(self.model, self.path, q, u, ref.udot(t), side)
         d_des = ref.d_des(t)
-        zr = kinematic_law(proj, d_des, ref.d_des_dot(t), self.gains.Kk, self.gains.damping)
+        if self.redundancy is None:
+            zr = kinematic_law(proj, d_des, ref.d_des_dot(t), self.gains.Kk, self.gains.damping)
+        else:
+            v = ref.d_des_dot(t) + self.gains.Kk * (d_des - proj.d) - proj.F
+            zeta = ref.start_blend(t) * self.redundancy.descent(self.model, q)
+            zr = redundant_solve(proj.L, v, self.redundancy.weights, zeta, self.gains.damping)
         return zr, (proj, d_des)
 
     def zdot_ref_exact(

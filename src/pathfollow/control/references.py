@@ -37,6 +37,10 @@ class Reference(eqx.Module):
         ``"quintic"`` or ``"exponential"`` (static).
     udot : float or callable
         Constant path-parameter rate, or a JAX function of t (static).
+    ramp : jax.Array, shape ()
+        Soft start: the rate rises from 0 to ``udot_const`` over ``ramp`` seconds
+        along the quintic blend (C2: ``udot``, ``uddot`` and ``udddot`` start at 0), so that
+        ``z_ref(0)`` is 0 for a robot at rest. 0: the paper's step.
     """
 
     d0: jax.Array
@@ -45,12 +49,46 @@ class Reference(eqx.Module):
     kind: str = eqx.field(static=True, default="quintic")
     udot_fn: Callable[[jax.Array], jax.Array] | None = eqx.field(static=True, default=None)
     udot_const: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(0.5))
+    ramp: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(0.0))
 
     def udot(self, t: jax.Array) -> jax.Array:
         """Path-parameter rate at time t, shape ()."""
         if self.udot_fn is not None:
             return jnp.asarray(self.udot_fn(t), dtype=float)
-        return self.udot_const + 0.0 * t
+        return self.udot_const * self.start_blend(t)
+
+    def start_blend(self, t: jax.Array) -> jax.Array:
+        """The soft start's blend ``sigma(t / ramp)``, exactly 1 without a ramp, shape ().
+
+        It scales the path speed and the law's null-space term alike, so that a robot at
+        rest starts with ``z_ref = 0`` and zero torque beyond gravity. The ramp is an array
+        (not a compile-time constant): scenarios with and without one share a compilation.
+        """
+        ramped = self.ramp > 0.0
+        # The inner where keeps t / ramp finite (and its derivative) when there is no ramp.
+        x = t / jnp.where(ramped, self.ramp, 1.0)
+        return jnp.where(ramped, quintic_blend(x), jnp.ones_like(t))
+
+    def time_to_advance(self, du: float) -> float:
+        """The time at which the path parameter has advanced by ``du`` from its start.
+
+        With the soft start the parameter lags the step's by ``ramp / 2`` once the ramp is
+        over (the blend's mean is 1/2); inside the ramp it follows
+        ``udot ramp x^4 (5/2 - 3x + x^2)``, ``x = t / ramp``, inverted by bisection.
+        """
+        rate, ramp = float(self.udot_const), float(self.ramp)
+        if ramp <= 0.0:
+            return du / rate
+        if du >= rate * ramp / 2.0:
+            return du / rate + ramp / 2.0
+        lo, hi = 0.0, 1.0
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if rate * ramp * mid**4 * (2.5 - 3.0 * mid + mid * mid) < du:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi) * ramp
 
     def d_des(self, t: jax.Array) -> jax.Array:
         """Desired position in the path frame d_d(t), shape (3,)."""
