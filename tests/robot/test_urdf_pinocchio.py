@@ -219,7 +219,7 @@ def test_tiago_wheel_asymmetry_is_negligible():
     ours = tiago()
     exact, wheels = pinocchio_tiago(symmetric=False)
     worst = _cross_check(ours, exact, wheels, "arm_tool_link", seed=14)
-    assert 0.0 < worst["Q"] < 1e-6, worst
+    assert 0.0 < worst["Q"] < 1e-8, worst  # measured 8e-10
 
 
 def test_urdf_reference_robot_round_trip(tmp_path):

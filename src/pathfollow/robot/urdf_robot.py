@@ -27,7 +27,6 @@ parameter set and a batch may vary them.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -644,7 +643,6 @@ def urdf_robot(
         inertia = rot @ ine.inertia @ rot.T
         if link in wheel_of:
             w_index = wheel_of[link]
-            j = joints[wheel_names[w_index]]
             axis = axes_root[w_index] / np.linalg.norm(axes_root[w_index])
             centre = centres[w_index]
             # Axisymmetric rotor: centre of mass on the axle, inertia symmetric about it.
@@ -653,7 +651,6 @@ def urdf_robot(
             transverse = 0.5 * (float(np.trace(inertia)) - spin)
             inertia = spin * np.outer(axis, axis) + transverse * (np.eye(3) - np.outer(axis, axis))
             wheel_spin[w_index] += spin
-            del j
         elif link in wheel_links:
             raise InputError(
                 f"urdf link {link!r}", f"{tree.source}: links below a drive wheel are not supported"
@@ -713,9 +710,3 @@ def urdf_robot(
         gravity_vector=np.array([0.0, 0.0, -params.gravity]),
         ee_point=np.asarray(ee_pose[:3, 3], dtype=float),
     )
-
-
-def near(name: str, options: Sequence[str]) -> str:
-    """``"; did you mean 'x'?"`` for the option nearest to ``name``, or ``""``."""
-    found = difflib.get_close_matches(name, list(options), n=1)
-    return f"; did you mean {found[0]!r}?" if found else ""
