@@ -39,6 +39,7 @@ def test_robot_prints_a_urdf_robots_joints_limits_and_redundancy(capsys):
     out = capsys.readouterr().out
     assert "n_q = 11, n_z = 10: redundancy n_z - 3 = 7" in out
     assert "arm_tool_link" in out and "0.0985" in out and "2000" in out  # torso effort
+    assert "arm_7_link" in out and "46.76" in out  # the bodies' masses (platform merged)
     # TIAGo's platform is its URDF's: of the base parameters only gravity applies.
     assert "gravity" in out and "mount_x" not in out
 

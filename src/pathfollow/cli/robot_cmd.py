@@ -60,6 +60,14 @@ def _model_tables(model: MobileManipulator, console: Console) -> None:
     console.print(joints)
     masses, _ = model.body_inertias()
     masses = np.asarray(masses)
+    names = getattr(model, "body_names", None)
+    if names is not None:
+        bodies = Table(title="rigid bodies")
+        for column in ("body", "mass (kg)"):
+            bodies.add_column(column, justify="left" if column == "body" else "right")
+        for name, mass in zip(names, masses, strict=True):
+            bodies.add_row(name, f"{mass:.4g}")
+        console.print(bodies)
     console.print(
         f"bodies: {len(masses)} (fixed and locked links merged), total mass "
         f"{masses.sum():.6g} kg; platform (with everything rigidly on it) {masses[0]:.6g} kg"

@@ -142,6 +142,7 @@ class UrdfMobileManipulator(MobileManipulator):
     ee_frame: int = eqx.field(static=True)
     end_effector_name: str = eqx.field(static=True)
     own_base: bool = eqx.field(static=True)
+    body_names: tuple[str, ...] = eqx.field(static=True)
     effort_limits: tuple[float, ...] = eqx.field(static=True)
     velocity_limits: tuple[float, ...] = eqx.field(static=True)
     position_limits: tuple[tuple[float, float], ...] = eqx.field(static=True)
@@ -695,6 +696,10 @@ def urdf_robot(
         ee_frame=ee_frame,
         end_effector_name=end_effector,
         own_base=wheel_names is not None,
+        body_names=(
+            tree.root if wheel_names is not None else "platform",
+            *(joints[n].child for n in act),
+        ),
         effort_limits=(*efforts, *(joints[n].effort for n in act)),
         velocity_limits=(*velocities, *(joints[n].velocity for n in act)),
         position_limits=tuple((joints[n].lower, joints[n].upper) for n in act),
