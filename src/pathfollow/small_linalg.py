@@ -13,6 +13,20 @@ import jax
 import jax.numpy as jnp
 
 
+def rot_z(angle: jax.Array) -> jax.Array:
+    """Rotation by ``angle`` about +z, shape (3, 3)."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
+    return jnp.array([[c, -s, zero], [s, c, zero], [zero, zero, one]])
+
+
+def rot_y(angle: jax.Array) -> jax.Array:
+    """Rotation by ``angle`` about +y, shape (3, 3)."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
+    return jnp.array([[c, zero, s], [zero, one, zero], [-s, zero, c]])
+
+
 def mm(a: jax.Array, b: jax.Array) -> jax.Array:
     """``a @ b`` for (..., n, k) and (..., k, m) arrays (batch dims broadcast)."""
     return (a[..., :, :, None] * b[..., None, :, :]).sum(axis=-2)

@@ -15,12 +15,10 @@ from pathfollow.errors import InputError
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.robot.registry import ROBOT_MODELS, build_robot, robot_entry
 from pathfollow.robot.urdf import write_text_atomic
+from pathfollow.robot.urdf_tree import UrdfTree
 
 
-def _deepest_link(path: Path) -> str:
-    from pathfollow.robot.urdf_tree import read_urdf
-
-    tree = read_urdf(path)
+def _deepest_link(tree: UrdfTree) -> str:
     return max(tree.links, key=lambda link: (len(tree.chain(link)), link))
 
 
@@ -111,10 +109,11 @@ def robot(
     console = Console()
     if model.lower().endswith(".urdf") or Path(model).is_file():
         from pathfollow.robot.urdf_robot import urdf_robot
+        from pathfollow.robot.urdf_tree import read_urdf
 
         path = Path(model)
-        link = end_effector or _deepest_link(path) if path.is_file() else end_effector
-        built = urdf_robot(path, end_effector=link or "")
+        tree = read_urdf(path)
+        built = urdf_robot(tree, end_effector=end_effector or _deepest_link(tree))
         console.print(f"[bold]{built.name}[/bold] from {path}")
         _model_tables(built, console)
         if urdf is not None:

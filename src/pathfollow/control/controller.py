@@ -14,7 +14,7 @@ import jax.numpy as jnp
 
 from pathfollow.control.laws import dynamic_torques, kinematic_law
 from pathfollow.control.projection import Projection, project
-from pathfollow.control.redundancy import Redundancy, redundant_solve
+from pathfollow.control.redundancy import Redundancy
 from pathfollow.control.references import Reference
 from pathfollow.geometry.bspline import Side
 from pathfollow.geometry.frames import FramedPath
@@ -95,12 +95,13 @@ class PathFollowingController(eqx.Module):
         ref = self.reference
         proj = project(self.model, self.path, q, u, ref.udot(t), side)
         d_des = ref.d_des(t)
-        if self.redundancy is None:
-            zr = kinematic_law(proj, d_des, ref.d_des_dot(t), self.gains.Kk, self.gains.damping)
-        else:
-            v = ref.d_des_dot(t) + self.gains.Kk * (d_des - proj.d) - proj.F
+        weights = zeta = None
+        if self.redundancy is not None:
+            weights = self.redundancy.weights
             zeta = ref.start_blend(t) * self.redundancy.descent(self.model, q)
-            zr = redundant_solve(proj.L, v, self.redundancy.weights, zeta, self.gains.damping)
+        zr = kinematic_law(
+            proj, d_des, ref.d_des_dot(t), self.gains.Kk, self.gains.damping, weights, zeta
+        )
         return zr, (proj, d_des)
 
     def zdot_ref_exact(

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 
 from pathfollow.control.projection import Projection, pseudo_inverse_solve
+from pathfollow.control.redundancy import redundant_solve
 from pathfollow.robot.reduction import (
     reduced_coriolis_product,
     reduced_gravity,
@@ -21,10 +22,15 @@ def kinematic_law(
     d_des_dot: jax.Array,
     Kk: jax.Array,
     damping: jax.Array,
+    weights: jax.Array | None = None,
+    zeta: jax.Array | None = None,
 ) -> jax.Array:
     """Reference velocities ``z_ref = L# (ddot_d + K_k e_d - F)`` (eq. 26).
 
-    With ``z = z_ref`` the path error obeys ``edot_d = -K_k e_d`` (eq. 28).
+    With ``z = z_ref`` the path error obeys ``edot_d = -K_k e_d`` (eq. 28). With ``weights``
+    and ``zeta`` (redundancy resolution) ``L#`` is the weighted pseudo-inverse plus the
+    null-space term ``(I - L# L) zeta``
+    (:func:`~pathfollow.control.redundancy.redundant_solve`); eq. 28 still holds.
 
     Parameters
     ----------
@@ -36,13 +42,18 @@ def kinematic_law(
         Diagonal of ``K_k``.
     damping : jax.Array, shape ()
         0 for the Moore-Penrose pseudo-inverse ``L^T (L L^T)^-1``; > 0 for a damped one.
+    weights, zeta : jax.Array, shape (n_z,), optional
+        Both or neither; neither is the paper's law.
 
     Returns
     -------
     jax.Array, shape (n_z,)
     """
     e_d = d_des - proj.d
-    return pseudo_inverse_solve(proj.L, d_des_dot + Kk * e_d - proj.F, damping)
+    v = d_des_dot + Kk * e_d - proj.F
+    if weights is None:
+        return pseudo_inverse_solve(proj.L, v, damping)
+    return redundant_solve(proj.L, v, weights, zeta, damping)
 
 
 def dynamic_torques(

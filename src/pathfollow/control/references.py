@@ -74,21 +74,19 @@ class Reference(eqx.Module):
 
         With the soft start the parameter lags the step's by ``ramp / 2`` once the ramp is
         over (the blend's mean is 1/2); inside the ramp it follows
-        ``udot ramp x^4 (5/2 - 3x + x^2)``, ``x = t / ramp``, inverted by bisection.
+        ``udot ramp x^4 (5/2 - 3x + x^2)``, ``x = t / ramp``, inverted by Brent's method.
         """
         rate, ramp = float(self.udot_const), float(self.ramp)
         if ramp <= 0.0:
             return du / rate
         if du >= rate * ramp / 2.0:
             return du / rate + ramp / 2.0
-        lo, hi = 0.0, 1.0
-        for _ in range(80):
-            mid = 0.5 * (lo + hi)
-            if rate * ramp * mid**4 * (2.5 - 3.0 * mid + mid * mid) < du:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi) * ramp
+        from scipy.optimize import brentq
+
+        # The advance grows monotonically from 0 to rate * ramp / 2 over x in [0, 1].
+        x = brentq(lambda x: rate * ramp * x**4 * (2.5 - 3.0 * x + x * x) - du, 0.0, 1.0,
+                   xtol=1e-15)  # fmt: skip
+        return float(x) * ramp
 
     def d_des(self, t: jax.Array) -> jax.Array:
         """Desired position in the path frame d_d(t), shape (3,)."""

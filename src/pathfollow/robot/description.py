@@ -72,6 +72,29 @@ class Visual(NamedTuple):
     role: str = "link"
 
 
+#: Axes of a wheel disc fixed to the platform: local x along the heading, local y up, so the
+#: disc's axis (local z) lies on the axle.
+WHEEL_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def placement(rotation: np.ndarray, translation: tuple[float, float, float]) -> np.ndarray:
+    """A :class:`Visual`'s placement: the homogeneous pose (4, 4) of ``rotation`` (3, 3)
+    and ``translation`` (3,)."""
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    out[:3, 3] = translation
+    return out
+
+
+def homogeneous(rotations: jax.Array, positions: jax.Array) -> jax.Array:
+    """Homogeneous poses (n, 4, 4) of rotations (n, 3, 3) and positions (n, 3), in JAX."""
+    top = jnp.concatenate([rotations, positions[:, :, None]], axis=2)
+    bottom = jnp.broadcast_to(
+        jnp.array([0.0, 0.0, 0.0, 1.0], dtype=top.dtype), (top.shape[0], 1, 4)
+    )
+    return jnp.concatenate([top, bottom], axis=1)
+
+
 def joint_labels(joint_names: tuple[str, ...], prismatic: tuple[bool, ...]) -> RobotLabels:
     """Labels of a differential-drive platform ``(x, y, theta)``, wheels ``(omega_R, omega_L)``
     and the arm joints ``joint_names`` (prismatic where ``prismatic`` is true).
@@ -305,11 +328,7 @@ class MobileManipulator(eqx.Module):
         bodies' centre-of-mass frames of :meth:`body_poses`, chained in order.
         """
         positions, rotations = self.body_poses(q)
-        top = jnp.concatenate([rotations, positions[:, :, None]], axis=2)
-        bottom = jnp.broadcast_to(
-            jnp.array([0.0, 0.0, 0.0, 1.0], dtype=top.dtype), (top.shape[0], 1, 4)
-        )
-        return jnp.concatenate([top, bottom], axis=1)
+        return homogeneous(rotations, positions)
 
     @property
     def visuals(self) -> tuple[Visual, ...]:

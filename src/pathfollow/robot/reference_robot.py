@@ -20,9 +20,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pathfollow.robot.description import MobileManipulator, RobotLabels, Visual
+from pathfollow.robot.description import (
+    WHEEL_AXES,
+    MobileManipulator,
+    RobotLabels,
+    Visual,
+    homogeneous,
+    placement,
+)
 from pathfollow.robot.params import RobotParams, param
-from pathfollow.small_linalg import mm
+from pathfollow.small_linalg import mm, rot_y, rot_z
 
 
 @dataclass(frozen=True)
@@ -75,8 +82,6 @@ LABELS = RobotLabels(
 BODY_SIZE: tuple[float, float, float] = (0.6, 0.5, 0.15)
 _ROD_RADIUS = 0.015
 _JOINT_RADIUS = 0.02
-# A wheel disc: local x along the heading, local y up, so its axis (local z) lies on the axle.
-_WHEEL_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def _body_span(wheel_radius: Any, mount_height: Any, xp: Any = np) -> tuple[Any, Any]:
@@ -88,25 +93,6 @@ def _body_span(wheel_radius: Any, mount_height: Any, xp: Any = np) -> tuple[Any,
     """
     bottom = xp.maximum(wheel_radius - 0.5 * BODY_SIZE[2], 0.0)
     return bottom, xp.minimum(bottom + BODY_SIZE[2], mount_height)
-
-
-def _placement(rotation: np.ndarray, translation: tuple[float, float, float]) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = rotation
-    out[:3, 3] = translation
-    return out
-
-
-def _rot_z(angle: jax.Array) -> jax.Array:
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
-    return jnp.array([[c, -s, zero], [s, c, zero], [zero, zero, one]])
-
-
-def _rot_y(angle: jax.Array) -> jax.Array:
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
-    return jnp.array([[c, zero, s], [zero, one, zero], [-s, zero, c]])
 
 
 class UnicycleRPR(MobileManipulator):
@@ -158,12 +144,12 @@ class UnicycleRPR(MobileManipulator):
         """
         theta, q3 = q[2], q[5]
         mount, carriage, psi = self._carriage(q)
-        rz_psi = _rot_z(psi)
-        rot3 = mm(rz_psi, _rot_y(q3))
+        rz_psi = rot_z(psi)
+        rot3 = mm(rz_psi, rot_y(q3))
         c3 = carriage + 0.5 * self.params.link3_length * rot3[:, 2]
         platform = jnp.stack([q[0], q[1], jnp.zeros_like(q[0])])
         positions = jnp.stack([platform, mount, carriage, c3])
-        rotations = jnp.stack([_rot_z(theta), rz_psi, rz_psi, rot3])
+        rotations = jnp.stack([rot_z(theta), rz_psi, rz_psi, rot3])
         return positions, rotations
 
     def body_inertias(self) -> tuple[jax.Array, jax.Array]:
@@ -224,12 +210,10 @@ class UnicycleRPR(MobileManipulator):
         _, lid = _body_span(p.wheel_radius, p.mount_height, jnp)
         foot = jnp.stack([mount[0], mount[1], lid + jnp.zeros_like(x)])
         base = jnp.stack([x, y, jnp.zeros_like(x)])
-        rz_theta, rz_psi = _rot_z(theta), _rot_z(psi)
-        rotations = jnp.stack([rz_theta, rz_theta, rz_psi, mm(rz_psi, _rot_y(q3))])
+        rz_theta, rz_psi = rot_z(theta), rot_z(psi)
+        rotations = jnp.stack([rz_theta, rz_theta, rz_psi, mm(rz_psi, rot_y(q3))])
         positions = jnp.stack([base, foot, mount, carriage])
-        top = jnp.concatenate([rotations, positions[:, :, None]], axis=2)
-        bottom = jnp.broadcast_to(jnp.array([0.0, 0.0, 0.0, 1.0], dtype=top.dtype), (4, 1, 4))
-        return jnp.concatenate([top, bottom], axis=1)
+        return homogeneous(rotations, positions)
 
     @property
     def visuals(self) -> tuple[Visual, ...]:
@@ -248,17 +232,17 @@ class UnicycleRPR(MobileManipulator):
         return (
             Visual(
                 0,
-                _placement(eye, (0.0, 0.0, 0.5 * (bottom + lid))),
+                placement(eye, (0.0, 0.0, 0.5 * (bottom + lid))),
                 "box",
                 (length, width, lid - bottom),
                 "body",
             ),
             # Flat discs (zero width), right wheel first: the model has no wheel width.
-            Visual(0, _placement(_WHEEL_AXES, (0.0, -b, r)), "cylinder", (r, 0.0), "wheel"),
-            Visual(0, _placement(_WHEEL_AXES, (0.0, b, r)), "cylinder", (r, 0.0), "wheel"),
+            Visual(0, placement(WHEEL_AXES, (0.0, -b, r)), "cylinder", (r, 0.0), "wheel"),
+            Visual(0, placement(WHEEL_AXES, (0.0, b, r)), "cylinder", (r, 0.0), "wheel"),
             Visual(2, np.eye(4), "sphere", (_JOINT_RADIUS,), "link"),
             Visual(3, np.eye(4), "sphere", (_JOINT_RADIUS,), "link"),
-            Visual(3, _placement(eye, (0.0, 0.0, 0.5 * l3)), "cylinder", (_ROD_RADIUS, l3), "tool"),
+            Visual(3, placement(eye, (0.0, 0.0, 0.5 * l3)), "cylinder", (_ROD_RADIUS, l3), "tool"),
         )
 
 

@@ -38,10 +38,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.errors import InputError
-from pathfollow.robot.description import MobileManipulator, RobotLabels, Visual, joint_labels
+from pathfollow.robot.description import (
+    WHEEL_AXES,
+    MobileManipulator,
+    RobotLabels,
+    Visual,
+    homogeneous,
+    joint_labels,
+    placement,
+)
 from pathfollow.robot.params import RobotParams, param
 from pathfollow.robot.urdf_tree import MOVABLE, Joint, UrdfTree, pose_matrix, read_urdf
-from pathfollow.small_linalg import mm
+from pathfollow.small_linalg import mm, rot_z
 
 _AXIS_TOL = 1e-6
 
@@ -112,16 +120,6 @@ def _rodrigues(axis: jax.Array, angle: jax.Array) -> jax.Array:
     return jnp.eye(3, dtype=angle.dtype) + jnp.sin(angle) * k + (1.0 - jnp.cos(angle)) * (k @ k)
 
 
-def _rot_z(angle: jax.Array) -> jax.Array:
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    zero, one = jnp.zeros_like(angle), jnp.ones_like(angle)
-    return jnp.array([[c, -s, zero], [s, c, zero], [zero, zero, one]])
-
-
-def _cross(a: jax.Array, b: jax.Array) -> jax.Array:
-    return jnp.cross(a, b)
-
-
 class UrdfMobileManipulator(MobileManipulator):
     """A differential-drive platform carrying the arm of a URDF (see the module docstring).
 
@@ -187,7 +185,7 @@ class UrdfMobileManipulator(MobileManipulator):
         org = [None] * (self.n_m + 1)
         axes = [None] * self.n_m
         points = [None] * self.n_m
-        rot[0] = _rot_z(q[2])
+        rot[0] = rot_z(q[2])
         org[0] = jnp.stack([q[0], q[1], jnp.zeros_like(q[0])])
         for k in self.order:
             j = k - 1
@@ -231,7 +229,7 @@ class UrdfMobileManipulator(MobileManipulator):
         ez = jnp.array([0.0, 0.0, 1.0], dtype=q.dtype)
         ex = jnp.broadcast_to(jnp.array([1.0, 0.0, 0.0], dtype=q.dtype), (n_b, 3))
         ey = jnp.broadcast_to(jnp.array([0.0, 1.0, 0.0], dtype=q.dtype), (n_b, 3))
-        yaw_v = _cross(jnp.broadcast_to(ez, (n_b, 3)), c - org[0])
+        yaw_v = jnp.cross(jnp.broadcast_to(ez, (n_b, 3)), c - org[0])
         yaw_w = jnp.broadcast_to(ez, (n_b, 3))
         zero = jnp.zeros((n_b, 3), dtype=q.dtype)
         jv = [ex, ey, yaw_v]
@@ -243,7 +241,7 @@ class UrdfMobileManipulator(MobileManipulator):
                 jv.append(m * w[j])
                 jw.append(zero)
             else:
-                jv.append(m * _cross(jnp.broadcast_to(w[j], (n_b, 3)), c - o[j]))
+                jv.append(m * jnp.cross(jnp.broadcast_to(w[j], (n_b, 3)), c - o[j]))
                 jw.append(m * w[j])
         return rot, jnp.stack(jv, axis=-1), jnp.stack(jw, axis=-1)
 
@@ -282,17 +280,17 @@ class UrdfMobileManipulator(MobileManipulator):
         jax.Array, shape (n_q,)
         """
 
-        def applied(x: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array]:
-            _, jv_a, jw_a = self._jacobians(x)
-            return jnp.einsum("bik,k->bi", jv_a, v), jnp.einsum("bik,k->bi", jw_a, v)
-
-        rot, jv_a, jw_a = self._jacobians(q)
+        # One linearization: the Jacobians at q, and their derivative along any velocity.
+        (rot, jv_a, jw_a), jacobians_along = jax.linearize(self._jacobians, q)
         inertia_world = jnp.einsum("bij,bjk,blk->bil", rot, self.inertias, rot)
 
         def quadratic(v: jax.Array) -> jax.Array:
-            (_, omega), (acc, alpha) = jax.jvp(lambda x: applied(x, v), (q,), (v,))
+            _, djv, djw = jacobians_along(v)
+            omega = jnp.einsum("bik,k->bi", jw_a, v)
+            acc = jnp.einsum("bik,k->bi", djv, v)
+            alpha = jnp.einsum("bik,k->bi", djw, v)
             i_omega = jnp.einsum("bij,bj->bi", inertia_world, omega)
-            torque = jnp.einsum("bij,bj->bi", inertia_world, alpha) + _cross(omega, i_omega)
+            torque = jnp.einsum("bij,bj->bi", inertia_world, alpha) + jnp.cross(omega, i_omega)
             force = self.masses[:, None] * acc
             return jnp.einsum("bik,bi->k", jv_a, force) + jnp.einsum("bik,bi->k", jw_a, torque)
 
@@ -331,24 +329,16 @@ class UrdfMobileManipulator(MobileManipulator):
         rot, org, _, _ = self._frames(q)
         rot = jnp.concatenate([rot, rot[self.ee_frame][None]], axis=0)
         ee = org[self.ee_frame] + rot[self.ee_frame] @ self.ee_point
-        org = jnp.concatenate([org, ee[None]], axis=0)
-        top = jnp.concatenate([rot, org[:, :, None]], axis=2)
-        bottom = jnp.broadcast_to(
-            jnp.array([0.0, 0.0, 0.0, 1.0], dtype=top.dtype), (len(org), 1, 4)
-        )
-        return jnp.concatenate([top, bottom], axis=1)
+        return homogeneous(rot, jnp.concatenate([org, ee[None]], axis=0))
 
     @property
     def visuals(self) -> tuple[Visual, ...]:
         """The URDF's boxes, cylinders and spheres on their frames, and the two wheels."""
         r, b = float(self.wheel_radius), float(self.half_track)
-        wheel = np.eye(4)
-        wheel[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]  # z -> y
-        out = []
-        for side in (-1.0, 1.0):
-            place = wheel.copy()
-            place[:3, 3] = (0.0, side * b, r)
-            out.append(Visual(0, place, "cylinder", (r, 0.25 * r), "wheel"))
+        out = [
+            Visual(0, placement(WHEEL_AXES, (0.0, side * b, r)), "cylinder", (r, 0.25 * r), "wheel")
+            for side in (-1.0, 1.0)
+        ]
         for frame, flat, shape, size, role in self.shapes:
             out.append(
                 Visual(frame, np.asarray(flat, dtype=float).reshape(4, 4), shape, size, role)
@@ -676,9 +666,7 @@ def urdf_robot(
             flat = tuple(float(v) for v in (pose[link] @ s.placement).ravel())
             shapes.append((frame[link], flat, s.shape, s.size, role))
     if wheel_names is None:
-        box = np.eye(4)
-        box[:3, 3] = (0.0, 0.0, r)
-        flat = tuple(float(v) for v in box.ravel())
+        flat = tuple(float(v) for v in placement(np.eye(3), (0.0, 0.0, r)).ravel())
         shapes.insert(0, (0, flat, "box", (2.0 * b, 2.0 * b - 0.5 * r, 1.2 * r), "body"))
 
     prismatic = tuple(joints[n].kind == "prismatic" for n in act)

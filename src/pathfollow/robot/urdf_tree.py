@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import difflib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -180,19 +180,20 @@ class UrdfTree:
     def link(self, name: str, field: str) -> str:
         """``name`` if it is a link of the tree, else an :class:`InputError` on ``field``."""
         if name not in self.links:
-            near = difflib.get_close_matches(name, self.links, n=3)
-            hint = f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
-            raise InputError(field, f"{self.source}: no link named {name!r}{hint}")
+            raise self._unknown("link", name, self.links, field)
         return name
 
     def joint(self, name: str, field: str) -> Joint:
         """The joint ``name``, else an :class:`InputError` on ``field``."""
         joints = self.joint_map
         if name not in joints:
-            near = difflib.get_close_matches(name, list(joints), n=3)
-            hint = f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
-            raise InputError(field, f"{self.source}: no joint named {name!r}{hint}")
+            raise self._unknown("joint", name, list(joints), field)
         return joints[name]
+
+    def _unknown(self, kind: str, name: str, options: Sequence[str], field: str) -> InputError:
+        near = difflib.get_close_matches(name, list(options), n=3)
+        hint = f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
+        return InputError(field, f"{self.source}: no {kind} named {name!r}{hint}")
 
 
 @contextlib.contextmanager
