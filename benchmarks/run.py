@@ -24,6 +24,9 @@ Benchmarks (``--only NAME[,NAME...]``):
 ``batch_256``
     ``pathfollow.batch.simulate_batch`` over 256 paper-k4 variants (offsets and gains) on
     a short horizon, against one run of the same horizon; extrapolated to 40 s.
+``sweep_gains``, ``sweep_gains_speedup``
+    ``pathfollow sweep gains`` (256 paper-k4 variants x 40 s) end to end in a fresh
+    process, with 2 workers and with 1; the speed-up is the ratio.
 
 The heavy benchmarks run in subprocesses (``--worker``) with a timeout taken from the
 overall ``--budget`` so that ``make bench`` ends in under five minutes whatever the machine;
@@ -66,16 +69,24 @@ NAMES: tuple[str, ...] = (
     "paper_k4_cold_cached",
     "paper_k4_warm",
     "paper_k4_mismatch_warm",
+    "paper_k4_limits_warm",
+    "mujoco_sim_per_wall",
     "digital_per_sample",
     "tiago_paper_warm",
     "tiago_mass_matrix",
     "batch_256",
+    "sweep_gains",
+    "sweep_gains_speedup",
 )
 #: name -> (target, unit, how the target reads).
 TARGETS: dict[str, tuple[float | None, str, str]] = {
     "paper_k4_warm": (1.0, "s", "<= 1 s"),
     # Issue 11: a mismatched plant costs at most twice the matched run (ratio of medians).
     "paper_k4_mismatch_warm": (2.0, "x", "<= 2x paper_k4_warm"),
+    # Issue 13: actuator limits and the governor evaluate the whole law per stage.
+    "paper_k4_limits_warm": (3.0, "x", "<= 3x paper_k4_warm"),
+    # Issue 14: reported (no target): simulated seconds per wall second.
+    "mujoco_sim_per_wall": (None, "x", "reported: simulated s per wall s"),
     # Issue 18's target; issue 16 asks the chunked, interruptible loop to be no slower.
     "digital_per_sample": (15.0, "us", "<= 15 us (56 us before issue 16)"),
     "paper_k4_cold": (10.0, "s", "<= 10 s"),
@@ -86,6 +97,10 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     # Issue 12: a URDF robot (n_z = 10) through the same loop.
     "tiago_paper_warm": (10.0, "s", "<= 10 s for TIAGo's 40 s paper path"),
     "tiago_mass_matrix": (None, "us", "beside Pinocchio's crba"),
+    # Issue 15: the built-in gains sweep (256 x 40 s) end to end on a 2-worker LocalCluster,
+    # and its speed-up over one worker (a floor, not a ceiling: see bench_sweep).
+    "sweep_gains": (60.0, "s", "<= 60 s for 256 x 40 s, 2 workers"),
+    "sweep_gains_speedup": (1.7, "x", ">= 1.7x (1 worker / 2 workers)"),
 }
 ACCURACY_AFTER_APPROACH = 1e-6  # m, issue 5: accuracy unchanged
 PAPER_T_END = 40.0
@@ -93,6 +108,8 @@ QUICK_T_END = 2.0
 BATCH_SIZE = 256
 BATCH_T_END = 1.0
 QUICK_BATCH = (16, 0.2)
+#: --quick's stand-in for the gains sweep: a 4 x 4 grid over 2 s.
+QUICK_SWEEP = (4, 2.0)
 #: Seconds kept back for the parent's own work (tables, files) when budgeting workers.
 RESERVE_S = 8.0
 
@@ -577,7 +594,50 @@ def worker_mass_matrix(args: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def worker_mujoco(args: dict[str, Any]) -> dict[str, Any]:
+    """paper-k4-mujoco's host loop (controller + MuJoCo), then the controller step alone."""
+    import dataclasses
+
+    import numpy as np
+
+    from pathfollow import _jax
+    from pathfollow.control.realtime import RealTimeController
+    from pathfollow.sim.closed_loop import simulate as simulate_loop
+
+    _jax.enable_compilation_cache()
+    setup = _setup(args.get("t_end"), "paper-k4-mujoco")
+    warm = dataclasses.replace(setup, options=dataclasses.replace(setup.options, t_end=0.05))
+    simulate_loop(warm.host_plant, warm.controller, warm.start, warm.options)
+    a = time.perf_counter()
+    raw = simulate_loop(setup.host_plant, setup.controller, setup.start, setup.options)
+    wall = time.perf_counter() - a
+    samples = int(raw.stats.get("samples", 0))
+    ys = raw.ys[np.all(np.isfinite(raw.ys), axis=1)]
+    law = RealTimeController(setup.controller, setup.options.zdot_ref, setup.options.sample_time)
+    n_q, n_z = setup.controller.model.n_q, setup.controller.model.n_z
+    picks = ys[np.linspace(0, len(ys) - 1, 200).astype(int)]
+    times = []
+    for i, y in enumerate(picks):
+        b = time.perf_counter()
+        law.step(y[:n_q], y[n_q : n_q + n_z], y[n_q + n_z], float(i) * 1e-3)
+        times.append(time.perf_counter() - b)
+    step = float(np.median(times))
+    return {
+        "status": raw.status,
+        "t_end": setup.options.t_end,
+        "loop_wall_s": wall,
+        "samples": samples,
+        "sim_s_per_wall_s": setup.options.t_end / wall,
+        "controller_step_median_s": step,
+        "controller_share": step * samples / wall,
+        "mujoco_steps_per_sample": round(
+            setup.options.sample_time / setup.host_plant.settings.timestep
+        ),
+    }
+
+
 WORKERS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+    "mujoco": worker_mujoco,
     "mass-matrix": worker_mass_matrix,
     "digital": worker_digital,
     "paper-k4": worker_paper_k4,
@@ -862,33 +922,72 @@ def bench_paper(
     return _paper_entries(cold, cached, why_cold, why_cached, wanted, quick), cold
 
 
-def bench_mismatch(
-    budget: Budget, quick: bool, matched: dict[str, Any] | None
+def _relative_warm(
+    name: str,
+    scenario: str,
+    what: str,
+    budget: Budget,
+    quick: bool,
+    matched: dict[str, Any] | None,
 ) -> dict[str, dict[str, Any]]:
-    """paper-k4-mismatch (plant heavier than the model) warm, against the matched run."""
+    """``scenario`` warm (runner.simulate), as a ratio to paper-k4's warm median."""
     args = {"t_end": QUICK_T_END if quick else None, "warm_repeats": 1 if quick else 3,
-            "scenario": "paper-k4-mismatch"}  # fmt: skip
+            "scenario": scenario}  # fmt: skip
     run, why = run_worker("paper-k4", args, budget.slice(0.5, 60))
     if run is None or not run["warm_s"]:
         why = why or "no warm repeat fitted in the budget"
-        return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", [], why, {}, why)}
+        return {name: _entry(name, [], why, {}, why)}
     ref = matched["warm_s"] if matched else []
     if not ref:
         why = "no matched paper-k4 warm run to compare with"
-        details = {"mismatch_warm_s": run["warm_s"]}
-        return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", [], why, details, why)}
+        return {name: _entry(name, [], why, {"warm_s": run["warm_s"]}, why)}
     base = _stats(ref)["median"]
     ratios = [x / base for x in run["warm_s"]]
     solver = run["solver"]
     notes = (
-        f"paper-k4-mismatch (link 3 +50 %, platform +20 %, controller nominal), "
-        f"t_end={run['t_end']} s: runner.simulate median {_stats(run['warm_s'])['median']:.2f} s "
-        f"against paper-k4's {base:.2f} s in the same bench run; {solver.get('num_steps')} steps "
-        f"({solver.get('num_rejected_steps')} rejected); max|d-d_d| after approach "
-        f"{run['max_path_error_after_approach']:.1e} m (a steady error: no integral action)"
+        f"{scenario} ({what}), t_end={run['t_end']} s: runner.simulate median "
+        f"{_stats(run['warm_s'])['median']:.2f} s against paper-k4's {base:.2f} s in the same "
+        f"bench run; {solver.get('num_steps')} steps ({solver.get('num_rejected_steps')} "
+        f"rejected); max|d-d_d| after approach {run['max_path_error_after_approach']:.1e} m"
     )
-    details = {"mismatch_warm_s": run["warm_s"], "matched_warm_s": ref, "solver": solver}
-    return {"paper_k4_mismatch_warm": _entry("paper_k4_mismatch_warm", ratios, notes, details)}
+    details = {"warm_s": run["warm_s"], "matched_warm_s": ref, "solver": solver}
+    return {name: _entry(name, ratios, notes, details)}
+
+
+def bench_mismatch(
+    budget: Budget, quick: bool, matched: dict[str, Any] | None
+) -> dict[str, dict[str, Any]]:
+    """paper-k4-mismatch (plant heavier than the model) warm, against the matched run."""
+    what = "link 3 +50 %, platform +20 %, controller nominal; a steady error: no integral action"
+    return _relative_warm(
+        "paper_k4_mismatch_warm", "paper-k4-mismatch", what, budget, quick, matched
+    )
+
+
+def bench_mujoco(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """paper-k4-mujoco: simulated seconds per wall second of the host loop (controller at
+    1 ms + two MuJoCo steps per sample), and the controller step's share of the time."""
+    name = "mujoco_sim_per_wall"
+    args = {"t_end": QUICK_T_END if quick else 10.0}
+    run, why = run_worker("mujoco", args, budget.slice(0.3, 60))
+    if run is None:
+        return {name: _entry(name, [], why, {}, why)}
+    notes = (
+        f"paper-k4-mujoco over {run['t_end']} s ({run['samples']} controller samples at 1 ms, "
+        f"{run['mujoco_steps_per_sample']} MuJoCo steps each, contact records on): "
+        f"{run['sim_s_per_wall_s']:.2f} simulated s per wall s; the controller step "
+        f"(RealTimeController, median {1e6 * run['controller_step_median_s']:.0f} us) is "
+        f"{100 * run['controller_share']:.0f} % of the loop"
+    )
+    return {name: _entry(name, [run["sim_s_per_wall_s"]], notes, run)}
+
+
+def bench_limits(
+    budget: Budget, quick: bool, matched: dict[str, Any] | None
+) -> dict[str, dict[str, Any]]:
+    """paper-k4-limits (saturating inputs, speed governor) warm, against paper-k4."""
+    what = "twice the speed, 21 s; whole law in the explicit part, governor state"
+    return _relative_warm("paper_k4_limits_warm", "paper-k4-limits", what, budget, quick, matched)
 
 
 def bench_tiago(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
@@ -1010,6 +1109,94 @@ def bench_batch(
     }
     entry = _entry("batch_256", [x * factor for x in solve], notes, details, status=why or "ok")
     return {"batch_256": entry}
+
+
+def _sweep_process(sweep: str, workers: int, timeout: float) -> tuple[dict[str, Any], str]:
+    """``pathfollow sweep SWEEP --workers N`` in a fresh process: wall time and sweep.json."""
+    with tempfile.TemporaryDirectory(prefix="pf-bench-sweep-") as tmp:
+        out = Path(tmp) / "out"
+        # The console entry point (as `pathfollow sweep`), from this interpreter.
+        entry = "import sys; from pathfollow.cli import main; main()"
+        cmd = [sys.executable, "-c", entry, "sweep", sweep, "--out", str(out),
+               "--workers", str(workers)]  # fmt: skip
+        _log(f"  [sweep x{workers}] started (timeout {timeout:.0f} s)")
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(
+                cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+                env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
+            )  # fmt: skip
+        except subprocess.TimeoutExpired:
+            return {"wall_s": None}, f"timeout after {timeout:.0f} s (budget)"
+        wall = time.perf_counter() - t0
+        record: dict[str, Any] = {"wall_s": wall, "exit": proc.returncode}
+        with contextlib.suppress(OSError, ValueError):
+            data = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+            record |= {
+                "sweep_wall_s": data.get("wall_time_s"),
+                "variants": data.get("variants"),
+                "batches": data.get("batches"),
+                "counts": data.get("counts"),
+                "workers": data.get("workers"),
+            }
+        why = (
+            ""
+            if proc.returncode == 0
+            else f"exit {proc.returncode}: "
+            + " | ".join((proc.stderr or "").strip().splitlines()[-2:])
+        )
+        return record, why
+
+
+def bench_sweep(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """The gains sweep end to end with 2 workers, then with 1 (the speed-up's base).
+
+    Both use the persistent compilation cache as a user's second sweep would (each
+    worker process still traces its programs). One measurement each: a sample is minutes
+    of both cores.
+    """
+    with tempfile.TemporaryDirectory(prefix="pf-bench-sweep-def-") as tmp:
+        sweep = "gains"
+        if quick:
+            n, t_end = QUICK_SWEEP
+            sweep = str(Path(tmp) / "gains-quick.toml")
+            Path(sweep).write_text(
+                'name = "gains-quick"\nbase = "paper-k4"\nchunk = 8\n'
+                f"[overrides.simulation]\nt_end = {t_end}\n"
+                f'[axes."controller.Kk"]\nlogspace = [5.0, 100.0, {n}]\n'
+                f'[axes."controller.Kd"]\nlogspace = [50.0, 1000.0, {n}]\n',
+                encoding="utf-8",
+            )
+        two, why2 = _sweep_process(sweep, 2, budget.slice(0.4, 120))
+        one, why1 = _sweep_process(sweep, 1, budget.slice(0.95, 120))
+    label = "256 x 40 s" if not quick else f"{QUICK_SWEEP[0] ** 2} x {QUICK_SWEEP[1]:g} s (quick)"
+    t2, t1 = two.get("wall_s"), one.get("wall_s")
+    details = {"two_workers": two, "one_worker": one, "quick": quick}
+    notes2 = (
+        f"pathfollow sweep gains ({label}) in a fresh process, LocalCluster of 2 "
+        f"single-threaded workers: {t2 or float('nan'):.1f} s end to end (the sweep itself "
+        f"{two.get('sweep_wall_s') or float('nan'):.1f} s), {two.get('batches')} batches; "
+        f"rows {two.get('counts')}"
+    )
+    out = {
+        "sweep_gains": _entry(
+            "sweep_gains",
+            [t2] if t2 else [],
+            notes2 if not why2 else f"{why2}; {notes2}",
+            details,
+            status=why2 or "ok",
+        )
+    }
+    speedup = t1 / t2 if t1 and t2 else None
+    entry = _entry(
+        "sweep_gains_speedup", [speedup] if speedup else [],
+        f"1 worker {t1 or float('nan'):.1f} s / 2 workers {t2 or float('nan'):.1f} s",
+        details, status=why1 or why2 or "ok",
+    )  # fmt: skip
+    # The target is a floor: met when the speed-up reaches it.
+    entry["met"] = "n/a" if speedup is None else ("yes" if speedup >= 1.7 else "no")
+    out["sweep_gains_speedup"] = entry
+    return out
 
 
 def machine_info() -> dict[str, Any]:
@@ -1217,6 +1404,10 @@ def main(argv: list[str] | None = None) -> int:
                 got = bench_digital(budget, ns.quick)
             elif job == "mismatch":
                 got = bench_mismatch(budget, ns.quick, paper)
+            elif job == "limits":
+                got = bench_limits(budget, ns.quick, paper)
+            elif job == "mujoco_sim_per_wall":
+                got = bench_mujoco(budget, ns.quick)
             elif job == "tiago_paper_warm":
                 got = bench_tiago(budget, ns.quick)
             elif job == "tiago_mass_matrix":
@@ -1225,6 +1416,8 @@ def main(argv: list[str] | None = None) -> int:
                 got = bench_batch(
                     budget, ns.quick, None if ns.quick else _full_run(paper, previous)
                 )
+            elif job == "sweep_gains":
+                got = bench_sweep(budget, ns.quick)
             elif job == "step_api":
                 got = bench_step_api(budget, ns.quick)
             else:
@@ -1232,6 +1425,8 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:  # a crashed benchmark must not lose the others' numbers
             crashed = True
             names = [n for n in wanted if n.startswith("paper_k4")] if job == "paper" else [job]
+            if job == "sweep_gains":
+                names = ["sweep_gains", "sweep_gains_speedup"]
             got = {n: _entry(n, [], f"crashed: {exc!r}", {}, status="error") for n in names}
         entries.update(got)
     machine["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
@@ -1273,9 +1468,15 @@ def _plan(wanted: list[str]) -> list[str]:
         plan.append("paper")
     if "paper_k4_mismatch_warm" in wanted:
         plan.append("mismatch")
+    if "paper_k4_limits_warm" in wanted:
+        plan.append("limits")
+    if "mujoco_sim_per_wall" in wanted:
+        plan.append("mujoco_sim_per_wall")
     plan += [n for n in ("tiago_mass_matrix", "tiago_paper_warm") if n in wanted]
     if "batch_256" in wanted:
         plan.append("batch_256")
+    if {"sweep_gains", "sweep_gains_speedup"} & set(wanted):
+        plan.append("sweep_gains")
     return plan
 
 

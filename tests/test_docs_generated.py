@@ -100,14 +100,16 @@ def test_the_robot_tables_list_every_parameter(gen):
 
 
 def test_every_trajectory_array_and_figure_is_described(gen):
-    from pathfollow.runner import TRAJECTORY_KEYS
-    from pathfollow.viz.run_figures import RUN_FIGURE_NAMES
+    from pathfollow.runner import LIMITED_KEYS, TRAJECTORY_KEYS
+    from pathfollow.viz.run_figures import GOVERNED_FIGURE_NAMES, RUN_FIGURE_NAMES
 
     assert not gen.missing_descriptions()
-    assert set(gen.TRAJECTORY_DOCS) == set(TRAJECTORY_KEYS), "stale or missing arrays"
-    assert set(gen.FIGURE_DOCS) == set(RUN_FIGURE_NAMES), "stale or missing figures"
+    arrays = {*TRAJECTORY_KEYS, *LIMITED_KEYS}
+    assert set(gen.TRAJECTORY_DOCS) == arrays, "stale or missing arrays"
+    figures = {*RUN_FIGURE_NAMES, *GOVERNED_FIGURE_NAMES}
+    assert set(gen.FIGURE_DOCS) == figures, "stale or missing figures"
     page = gen.trajectory_markdown()
-    for key in TRAJECTORY_KEYS:
+    for key in arrays:
         assert f"| `{key}` |" in page
 
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from pathfollow import report, robustness, runner, study
+from pathfollow import report, robustness, runner, study, torque_study
+from pathfollow.sim.io import write_json_atomic, write_npz_atomic
 from pathfollow.viz.run_figures import write_run_figures
 
 KNOT_TIMES = [8.0, 16.0]
@@ -69,7 +70,10 @@ def _fake_run_scenario(scenario: str, out: Path, *, figures: bool, animation: bo
     # Writes the run figures where write_results puts them (<out>/figures).
     assert figures
     write_run_figures(_trajectory(), out / "figures", knot_times=KNOT_TIMES, scenario_name=scenario)
-    return SimpleNamespace(result=SimpleNamespace(summary=_summary(scenario)))
+    summary = _summary(scenario) | {"t_end": 40.0, "completed": True}
+    write_npz_atomic(out / "trajectory.npz", _trajectory())
+    write_json_atomic(out / "summary.json", summary)
+    return SimpleNamespace(result=SimpleNamespace(summary=summary), out=out)
 
 
 def _study_rows(label: str, continuous: bool) -> list[dict[str, Any]]:
@@ -93,6 +97,24 @@ def _study_rows(label: str, continuous: bool) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def _torque_case(scenario, folder: Path) -> Path:
+    """A torque-study run: synthetic arrays and summary where run_scenario writes them."""
+    traj = _trajectory()
+    n = len(traj["t"])
+    limited = scenario.robot.effort_limits is not None
+    dip = 0.1 * np.exp(-((traj["t"] - 10.0) ** 2)) if limited else np.zeros(n)
+    traj["speed_factor"] = 1.0 - dip
+    summary = _summary(scenario.name) | {"t_end": 20.0, "completed": True}
+    if limited:
+        traj["controls_demanded"] = traj["controls"]
+        summary["actuators"] = {"saturated_s": [0.0] * 5, "max_demand_ratio": 0.9}
+        summary["governor"] = {"min_speed_factor": float(traj["speed_factor"].min())}
+    folder.mkdir(parents=True, exist_ok=True)
+    write_npz_atomic(folder / "trajectory.npz", traj)
+    write_json_atomic(folder / "summary.json", summary)
+    return folder
 
 
 def _robustness_row(case: robustness.Case, t_end: float) -> dict[str, Any]:
@@ -120,6 +142,7 @@ def _robustness_row(case: robustness.Case, t_end: float) -> dict[str, Any]:
 def no_simulations(monkeypatch: pytest.MonkeyPatch) -> None:
     """The report's and the studies' simulations replaced by synthetic results."""
     monkeypatch.setattr(robustness, "run_case", _robustness_row)
+    monkeypatch.setattr(torque_study, "run_case", _torque_case)
     monkeypatch.setattr(runner, "run_scenario", _fake_run_scenario)
     monkeypatch.setattr(study, "_first_knot_setup", lambda name: (None, 8.0))
     monkeypatch.setattr(
@@ -147,6 +170,8 @@ def test_every_relative_link_of_report_md_exists(tmp_path: Path, no_simulations:
     assert not missing, f"report.md links to files that do not exist: {missing}"
     assert any(t.startswith(f"{report.STUDY_FOLDER}/") for t in targets)
     assert f"{report.ROBUSTNESS_FOLDER}/robustness.png" in targets
+    for figure in (torque_study.REDUNDANCY_FIGURE, torque_study.LIMITS_FIGURE):
+        assert f"{report.TORQUE_FOLDER}/{figure}" in targets
 
 
 def test_study_links_are_rebased_onto_its_folder(tmp_path: Path) -> None:

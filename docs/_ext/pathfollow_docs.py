@@ -102,6 +102,14 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
         "(wheel joints) only `gravity` may be set. Names and defaults on the "
         "[Robots](robots.md) page.",
     ),
+    "robot.effort_limits": (
+        "N m, N",
+        "Actuator effort limits, one per input in $u$ (`inf` for an unlimited one), or "
+        "`\"urdf\"` for a URDF robot's own `<limit effort>`. The plant's inputs saturate "
+        "there; `summary.json` reports the time each spent saturated and the largest "
+        "demand. Not set: ideal actuators (a URDF robot's limits are then reported, not "
+        "enforced).",
+    ),
     "robot.urdf": (
         "",
         'With `model = "urdf"`: the URDF file, relative to the scenario file. An arm on a '
@@ -222,6 +230,31 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
         "free motion goes downhill in $H$.",
     ),
     "controller.nullspace.gain": ("1/s", "$k$, the rate of the null-space descent."),
+    "controller.governor": (
+        "",
+        "A torque-aware path speed (needs `robot.effort_limits` and the continuous "
+        "controller): the path advances at $\\dot u = s\\,\\dot u_{nom}(t)$ and the speed "
+        "factor's rate $\\dot s$ is chosen at each instant so that the law's torque, exactly "
+        "affine in $\\dot s$ ($u = u_0 + \\dot s\\, u_s$), stays within `margin` of every "
+        "limit; otherwise $s$ recovers towards 1. The run lasts until the end of the path "
+        "(at most twice the nominal duration, or `simulation.t_end`). Frenet paths must be "
+        "C3 at the knots (C2 for Bishop/planar): the knot crossings move in time.",
+    ),
+    "controller.governor.margin": (
+        "",
+        "Fraction of each effort limit the governor keeps the demanded torque within.",
+    ),
+    "controller.governor.recover": (
+        "1/s",
+        "Rate at which $s$ returns to 1 when the limits allow: $\\dot s = "
+        "\\mathrm{recover}\\,(1 - s)$, clipped into the admissible interval.",
+    ),
+    "controller.governor.brake": (
+        "1/s",
+        "Braking rate $\\dot s = -\\mathrm{brake}\\, s$ where no $\\dot s$ keeps every "
+        "torque within its limit; also bounds $\\dot s$ to $[-\\mathrm{brake}\\, s, "
+        "\\mathrm{brake}\\,(1 - s)]$ so $s$ stays in $[0, 1]$.",
+    ),
     "controller.nullspace.posture": (
         "m, rad",
         "Preferred arm joint values $q^{pref}$ (one per arm joint): "
@@ -289,6 +322,56 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
     ),
     # The plant when it is not the controller's model (see the method page, "Plant and
     # model"), and what else a robustness study perturbs.
+    "plant.kind": (
+        "",
+        '`"model"`: the reduced model, integrated with the loop. `"mujoco"`: that robot '
+        "built in MuJoCo (needs `pip install 'pathfollow[mujoco]'` and a digital "
+        "controller): a free-floating base on two hinge wheels that roll on a floor "
+        "through friction and frictionless casters, the arm's bodies with the model's "
+        "inertials, stepped `controller.sample_time / plant.timestep` times per sample. "
+        "The run also runs the reduced model at the same sample time and compares.",
+    ),
+    "plant.timestep": ("s", "MuJoCo's step; it must divide `controller.sample_time`."),
+    "plant.integrator": (
+        "",
+        "MuJoCo's integrator: `implicitfast` (default), `RK4`, `Euler`, `implicit`.",
+    ),
+    "plant.friction": (
+        "",
+        "Wheel-floor friction `[sliding, torsional, rolling]` (default `[1, 0, 0]`); "
+        "torsional or rolling > 0 raise the contact dimension to 4 or 6.",
+    ),
+    "plant.solref": (
+        "s, -",
+        "MuJoCo's contact softness `[time constant, damping ratio]` (default `[0.005, 1]`).",
+    ),
+    "plant.solimp": (
+        "",
+        "MuJoCo's contact impedance, 5 numbers (default `[0.9, 0.95, 0.001, 0.5, 2]`).",
+    ),
+    "plant.cone": ("", "Friction cone: `elliptic` (default) or `pyramidal`."),
+    "plant.noslip_iterations": ("", "MuJoCo's no-slip post-solve iterations (default 0: off)."),
+    "plant.wheel_contact": (
+        "",
+        '`"point"` (default): a sphere of the wheel radius touches the floor under the '
+        'axle; `"cylinder"`: the drawn cylinder collides (two contacts per tread: turning '
+        "scrubs).",
+    ),
+    "plant.wheel_width": ("m", "Width of the wheel cylinders (default 0.03)."),
+    "plant.wheel_inertia": (
+        "kg m^2",
+        "Spin inertia of a wheel where the model has none (default 1e-4).",
+    ),
+    "plant.wheel_mass": (
+        "kg",
+        "Mass of each wheel body, taken out of the platform's (default 0.1).",
+    ),
+    "plant.caster_radius": ("m", "Radius of the caster spheres (default 0.03)."),
+    "plant.caster_x": (
+        "m",
+        "Caster positions ahead of the axle midpoint (default `[0.25, -0.25]`).",
+    ),
+    "plant.caster_y": ("m", "Their lateral positions, one per caster (default all 0)."),
     "plant.model": ("", "The simulated robot's model (registry name). Not set: `robot.model`."),
     "plant.params": (
         "SI",
@@ -733,6 +816,18 @@ TRAJECTORY_DOCS: dict[str, tuple[str, str, str]] = {
     "d": ("(N, 3)", "m", "End effector in the path frame, $d = S^T (p - r)$ (eq. 16)."),
     "d_des": ("(N, 3)", "m", "Desired $d_d(t)$: the approach, then `reference.offset`."),
     "path_param": ("(N,)", "", "Path parameter $u(t)$ of the frame origin."),
+    "speed_factor": (
+        "(N,)",
+        "",
+        "The speed governor's factor $s(t) \\in [0, 1]$: the path advances at "
+        "$\\dot u = s\\,\\dot u_{nom}(t)$. All 1 without `controller.governor`.",
+    ),
+    "controls_demanded": (
+        "(N, n_z)",
+        "",
+        "Only with `robot.effort_limits`: the law's torques (eq. 27) before the actuators "
+        "saturate; `controls` is what they delivered, $\\mathrm{clip}(u, -u_{max}, u_{max})$.",
+    ),
     "p": ("(N, 3)", "m", "End effector (guidance point) in the world frame."),
     "r": ("(N, 3)", "m", "Frame origin $r(u)$ on the path."),
     "S": (
@@ -763,6 +858,11 @@ TRAJECTORY_DOCS: dict[str, tuple[str, str, str]] = {
 
 #: The run figures, by file name.
 FIGURE_DOCS: dict[str, str] = {
+    "speed.png": (
+        "Governed runs only (`controller.governor`): (a) the speed factor $s$, (b) the path "
+        "parameter against the run without governor (arrival times, lag), (c) the demanded "
+        "inputs relative to their limits, with the governor's margin."
+    ),
     "path-3d.png": "Desired path and the end effector's path in 3D, knots marked "
     "(the paper's Fig. 5a, 10a).",
     "frames.png": "The moving frame drawn along the path (Fig. 5b, 10b).",
@@ -783,7 +883,7 @@ def _unit_cell(units: tuple[str, ...]) -> str:
 def trajectory_markdown() -> str:
     """The arrays of ``trajectory.npz`` (and which are columns of ``trajectory.csv``)."""
     from pathfollow.robot.reference_robot import LABELS
-    from pathfollow.runner import TRAJECTORY_KEYS
+    from pathfollow.runner import LIMITED_KEYS, TRAJECTORY_KEYS
     from pathfollow.sim.io import csv_columns
 
     # The robot's columns are named by its model; the page shows the reference robot's.
@@ -793,7 +893,7 @@ def trajectory_markdown() -> str:
         "| array | shape | unit | in `trajectory.csv` as | meaning |",
         "|---|---|---|---|---|",
     ]
-    for key in TRAJECTORY_KEYS:
+    for key in (*TRAJECTORY_KEYS, *LIMITED_KEYS):
         shape, unit, meaning = TRAJECTORY_DOCS.get(key, ("?", "", "**(no description)**"))
         csv = columns.get(key)
         if csv is not None:
@@ -808,10 +908,10 @@ def trajectory_markdown() -> str:
 
 def figures_markdown() -> str:
     """The figures ``pathfollow run`` writes into ``figures/``."""
-    from pathfollow.viz.run_figures import RUN_FIGURE_NAMES
+    from pathfollow.viz.run_figures import GOVERNED_FIGURE_NAMES, RUN_FIGURE_NAMES
 
     lines = ["| file | what it shows |", "|---|---|"]
-    for name in RUN_FIGURE_NAMES:
+    for name in (*RUN_FIGURE_NAMES, *GOVERNED_FIGURE_NAMES):
         lines.append(
             f"| `figures/{name}` | {_cell(FIGURE_DOCS.get(name, '**(no description)**'))} |"
         )
@@ -863,12 +963,18 @@ def write_generated(docs_dir: Path) -> list[Path]:
 
 def missing_descriptions() -> list[str]:
     """Keys of the code that the generated pages would show without a description."""
-    from pathfollow.runner import TRAJECTORY_KEYS
-    from pathfollow.viz.run_figures import RUN_FIGURE_NAMES
+    from pathfollow.runner import LIMITED_KEYS, TRAJECTORY_KEYS
+    from pathfollow.viz.run_figures import GOVERNED_FIGURE_NAMES, RUN_FIGURE_NAMES
 
     missing = [f"scenario key {f.key}" for f in schema_fields() if not f.description]
-    missing += [f"trajectory array {k}" for k in TRAJECTORY_KEYS if k not in TRAJECTORY_DOCS]
-    missing += [f"figure {n}" for n in RUN_FIGURE_NAMES if n not in FIGURE_DOCS]
+    missing += [
+        f"trajectory array {k}"
+        for k in (*TRAJECTORY_KEYS, *LIMITED_KEYS)
+        if k not in TRAJECTORY_DOCS
+    ]
+    missing += [
+        f"figure {n}" for n in (*RUN_FIGURE_NAMES, *GOVERNED_FIGURE_NAMES) if n not in FIGURE_DOCS
+    ]
     return missing
 
 

@@ -231,6 +231,52 @@ def simulate_batch(
         for i, v in enumerate(variants)
     ]
     names = [str(v.get("name", f"variant-{i}")) for i, v in enumerate(variants)]
+    return simulate_setups(setups, names, summaries, [dict(v) for v in variants])
+
+
+def simulate_setups(
+    setups: Sequence[Setup],
+    names: Sequence[str] | None = None,
+    summaries: bool = True,
+    variants: Sequence[dict[str, Any]] | None = None,
+) -> list[BatchResult]:
+    """Run prepared set-ups that share one structure: one vmapped solve (continuous).
+
+    What :func:`simulate_batch` does once its variants are applied, for set-ups prepared
+    one by one (:func:`pathfollow.runner.prepare` of each variant's scenario, e.g. a
+    sweep's variants that differ in the plant's masses, which :data:`VARIANT_KEYS` cannot
+    express).
+
+    Parameters
+    ----------
+    setups
+        At least one; all with equal ``options`` and ``u0``, and plants and controllers of
+        one structure (see :func:`pathfollow.sim.continuous.simulate_continuous_batch`).
+    names
+        One per set-up, for the summaries; default ``variant-<i>``.
+    summaries
+        As in :func:`simulate_batch`.
+    variants
+        Stored as each result's ``variant``; default ``{"name": name}``.
+
+    Returns
+    -------
+    list of BatchResult
+        In the order of ``setups``.
+
+    Raises
+    ------
+    ValueError
+        No set-up, or set-ups whose options differ (they would need separate programs).
+    """
+    if len(setups) == 0:
+        raise ValueError("simulate_setups needs at least one set-up")
+    opts = setups[0].options
+    if any(s.options != opts for s in setups):
+        raise ValueError("set-ups of one batch must share their simulation options")
+    names = [f"variant-{i}" for i in range(len(setups))] if names is None else list(names)
+    if variants is None:
+        variants = [{"name": name} for name in names]
     if isinstance(opts, DigitalOptions):
         raws = [simulate(s.plant, s.controller, s.start, opts, s.disturbances) for s in setups]
     else:
@@ -239,7 +285,7 @@ def simulate_batch(
             [s.controller for s in setups],
             np.stack([s.q0 for s in setups]),
             np.stack([s.z0 for s in setups]),
-            setup.u0,
+            setups[0].u0,
             opts,
             [s.disturbances.forces for s in setups],
         )

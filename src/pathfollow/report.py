@@ -31,6 +31,8 @@ ORDERS_FIGURE = "fig3-bspline-orders.png"
 STUDY_FOLDER = "knot-spikes"
 #: The robustness study's folder, beside report.md.
 ROBUSTNESS_FOLDER = "robustness"
+#: The torque study's folder (redundancy, soft start, limits), beside report.md.
+TORQUE_FOLDER = "torques"
 
 
 def _g(x: Any, fmt: str = ".3g") -> str:
@@ -193,8 +195,20 @@ def write_paper_report(
 
     say("robustness study")
     robust = robustness_study(out / ROBUSTNESS_FOLDER, console=console or Console(quiet=True))
+    from pathfollow.torque_study import torque_study
+
+    say("torque study")
+    torques = torque_study(
+        out / TORQUE_FOLDER, console=console or Console(quiet=True), published=out / "paper-k4"
+    )
     render_paper_report(
-        out, summaries, study, animation, time.perf_counter() - t0, robustness=robust
+        out,
+        summaries,
+        study,
+        animation,
+        time.perf_counter() - t0,
+        robustness=robust,
+        torques=torques,
     )
     return summaries
 
@@ -207,6 +221,7 @@ def render_paper_report(
     wall_time: float,
     robustness: dict[str, Any] | None = None,
     controls: Mapping[str, Sequence[str]] | None = None,
+    torques: dict[str, Any] | None = None,
 ) -> Path:
     """Write ``out/report.md`` from the cases' summaries and the study's result.
 
@@ -229,6 +244,9 @@ def render_paper_report(
     controls
         Case name -> the names of its inputs ``u`` (``model.labels.u``), for the tables;
         default: rebuilt from each case's scenario (:func:`control_names`).
+    torques
+        What :func:`pathfollow.torque_study.torque_study` returned (its results in
+        ``out/`` :data:`TORQUE_FOLDER`), or None.
 
     Returns
     -------
@@ -289,6 +307,16 @@ def render_paper_report(
             f"in [robustness.json]({ROBUSTNESS_FOLDER}/robustness.json).",
             "",
             robust_md,
+        ]
+    if torques is not None:
+        lines += [
+            "",
+            "## Torques a real robot can produce: redundancy, soft start, limits",
+            "",
+            "`pathfollow study torques`; each run's figures are in its folder under "
+            f"[{TORQUE_FOLDER}/]({TORQUE_FOLDER}/torques.md).",
+            "",
+            _rebase_links(torques["markdown"], TORQUE_FOLDER),
         ]
     return write_text_atomic(out / "report.md", "\n".join(lines) + "\n")
 

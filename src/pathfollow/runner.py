@@ -25,23 +25,25 @@ import numpy as np
 
 from pathfollow import __version__
 from pathfollow.control.controller import Gains, PathFollowingController
+from pathfollow.control.governor import SpeedGovernor
 from pathfollow.control.redundancy import Redundancy
 from pathfollow.control.references import Reference
 from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
-from pathfollow.robot import MobileManipulator, end_effector, make_robot
+from pathfollow.robot import MobileManipulator, end_effector
 from pathfollow.robot.params import traced
 from pathfollow.robot.payload import with_payload
 from pathfollow.robot.reduction import reduced_mass_matrix
 from pathfollow.robot.registry import build_robot
 from pathfollow.scenario import Scenario, plant_params
+from pathfollow.scenario import robot_model as scenario_robot_model
 from pathfollow.sim.closed_loop import Start
 from pathfollow.sim.closed_loop import simulate as simulate_loop
 from pathfollow.sim.continuous import make_loop
 from pathfollow.sim.disturbances import Disturbances, ForceSchedule, SensorNoise
 from pathfollow.sim.io import write_json_atomic, write_npz_atomic, write_trajectory_csv
-from pathfollow.sim.metrics import run_metrics
+from pathfollow.sim.metrics import actuator_metrics, governor_metrics, run_metrics
 from pathfollow.sim.options import (
     ContinuousOptions,
     DigitalOptions,
@@ -55,7 +57,13 @@ from pathfollow.sim.solution import RawSolution
 TRAJECTORY_KEYS = (
     "t", "q", "z", "controls", "z_ref", "zdot_ref", "d", "d_des", "path_param", "p", "r", "S",
     "curvature", "torsion", "lyapunov_vdot", "lyapunov_target", "lyapunov_floor",
+    "speed_factor",
 )  # fmt: skip
+#: Saved only for a run with actuator limits.
+LIMITED_KEYS = ("controls_demanded",)
+#: A governed run lasts until the end of the path, for at most this many times the
+#: nominal duration (unless simulation.t_end is given).
+GOVERNED_HORIZON = 2.0
 
 
 def _vector(value: float | list[float], n: int, field: str) -> np.ndarray:
@@ -85,9 +93,13 @@ class Setup:
     ts_bound : float
         ``2 lambda_min(Q*(q0)) / max(K_d)``: a digital controller needs ``Ts`` below it.
     plant : ModelPlant
-        The simulated robot: the controller's model unless ``[plant]`` says otherwise.
+        The simulated robot: the controller's model unless ``[plant]`` says otherwise
+        (with ``kind = "mujoco"``: its reduced model, against which outputs are taken).
     disturbances : Disturbances
         External forces and measurement noise (``[disturbances]``).
+    host_plant : HostPlant or None
+        With ``[plant] kind = "mujoco"``: the MuJoCo simulation of that robot, which the
+        run steps instead of ``plant``.
     """
 
     scenario: Scenario
@@ -102,6 +114,7 @@ class Setup:
     ts_bound: float
     plant: ModelPlant
     disturbances: Disturbances
+    host_plant: Any = None
 
     @property
     def start(self) -> Start:
@@ -282,12 +295,65 @@ def _redundancy(scenario: Scenario, model: MobileManipulator) -> Redundancy | No
     )
 
 
+def effort_limits(scenario: Scenario, model: MobileManipulator) -> np.ndarray | None:
+    """``robot.effort_limits`` as one limit per input (``inf`` for none), or None."""
+    spec = scenario.robot.effort_limits
+    if spec is None:
+        return None
+    if spec == "urdf":
+        own = getattr(model, "effort_limits", None)
+        if own is None:
+            raise InputError(
+                "robot.effort_limits",
+                f'= "urdf" takes a URDF robot\'s own limits; {scenario.robot.model!r} has none: '
+                f"give a list of {model.n_z} ({', '.join(model.labels.u)})",
+            )
+        limits = np.asarray(own, float)
+    else:
+        limits = np.asarray(spec, float)
+    if limits.size != model.n_z:
+        raise InputError(
+            "robot.effort_limits",
+            f"needs {model.n_z} values (one per input: {', '.join(model.labels.u)}; inf for an "
+            f"unlimited one), got {limits.size}",
+        )
+    return limits
+
+
+def _governor(scenario: Scenario, path: BSplinePath, limits) -> SpeedGovernor | None:
+    spec, cs = scenario.controller.governor, scenario.controller
+    if spec is None:
+        return None
+    if cs.sample_time > 0:
+        raise InputError(
+            "controller.governor",
+            "needs the continuous controller (controller.sample_time = 0): its speed factor "
+            "is a state of the integrated loop",
+        )
+    # The governor moves the knot crossings in time, so the loop cannot be cut there: the
+    # frame's rates (hence z_ref) must be continuous across every knot.
+    need = 3 if scenario.path.frame == "frenet" else 2
+    params, mult = path.interior_knots
+    continuity = path.degree - np.asarray(mult)
+    if continuity.size and continuity.min() < need:
+        u = float(np.asarray(params)[int(np.argmin(continuity))])
+        raise InputError(
+            "controller.governor",
+            f"needs a path whose frame rates are continuous at the knots (C{need} for the "
+            f"{scenario.path.frame} frame); this one is C{int(continuity.min())} at u = {u:g}. "
+            "Use a higher degree or simple knots"
+            + (', or frame = "bishop"' if scenario.path.frame == "frenet" else ""),
+        )
+    return SpeedGovernor(
+        jnp.asarray(limits), jnp.asarray(spec.margin), jnp.asarray(spec.recover),
+        jnp.asarray(spec.brake),
+    )  # fmt: skip
+
+
 def robot_model(scenario: Scenario) -> MobileManipulator:
     """The controller's model of the scenario's robot (``[robot]``), as :func:`prepare`
     builds it; also what labels and draws the results of a saved run."""
-    return make_robot(
-        scenario.robot.model, scenario.robot.parameters(), scenario.robot.urdf_source()
-    )
+    return scenario_robot_model(scenario)
 
 
 def prepare(scenario: Scenario) -> Setup:
@@ -330,7 +396,11 @@ def prepare(scenario: Scenario) -> Setup:
         jnp.asarray(_vector(cs.Kd, model.n_z, "controller.Kd")),
         jnp.asarray(cs.damping),
     )
+    limits = effort_limits(scenario, model)
+    governor = _governor(scenario, path, limits)
     t_end = scenario.run_duration()
+    if governor is not None and scenario.simulation.t_end is None:
+        t_end *= GOVERNED_HORIZON
     _check_timing(scenario, t_end)
     a = path.domain[0]
     u0 = a
@@ -351,13 +421,15 @@ def prepare(scenario: Scenario) -> Setup:
         jnp.asarray(rs.udot_ramp),
     )
     controller = PathFollowingController(
-        model, framed, reference, gains, _redundancy(scenario, model)
+        model, framed, reference, gains, _redundancy(scenario, model), governor
     )
     knot_params, _ = path.interior_knots
+    # Nominal knot crossings; a governed run's come from its trajectory.
     knot_times = np.array([reference.time_to_advance(float(k - a)) for k in knot_params])
-    plant = _plant(scenario, model)
+    plant = _plant(scenario, model, limits)
     disturbances = _disturbances(scenario, model, t_end)
-    options = _options(scenario, t_end, knot_times)
+    options = _options(scenario, t_end, () if governor is not None else knot_times)
+    host_plant = _host_plant(scenario, plant, limits)
     if not lam > 0:
         # A singular reduced inertia (e.g. zero masses and inertias together) makes the
         # dynamic law divide by zero; say so now rather than diverge at t = 0.
@@ -380,14 +452,50 @@ def prepare(scenario: Scenario) -> Setup:
         ts_bound,
         plant,
         disturbances,
+        host_plant,
     )
 
 
-def _plant(scenario: Scenario, model) -> ModelPlant:
-    """The simulated robot: ``[plant]``, or the controller's own model."""
+def _host_plant(scenario: Scenario, plant: ModelPlant, limits: np.ndarray | None):
+    """``[plant] kind = "mujoco"``: the MuJoCo simulation of the plant's robot, else None."""
     spec = scenario.plant
+    if spec is None or spec.kind != "mujoco":
+        return None
+    ts = scenario.controller.sample_time
+    if ts <= 0:
+        raise InputError(
+            "plant.kind",
+            '"mujoco" is stepped once per controller sample: it needs a digital controller '
+            "(controller.sample_time > 0; e.g. 1e-3 s with controller.Kd = 50)",
+        )
+    try:
+        from pathfollow.sim.mujoco_model import MujocoSettings
+        from pathfollow.sim.mujoco_plant import MujocoPlant
+    except ImportError:
+        raise InputError(
+            "plant.kind", "\"mujoco\" needs MuJoCo: pip install 'pathfollow[mujoco]'"
+        ) from None
+    settings = MujocoSettings(**spec.mujoco_settings())
+    ratio = ts / settings.timestep
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        raise InputError(
+            "plant.timestep",
+            f"= {settings.timestep:g} s must divide controller.sample_time = {ts:g} s "
+            "(MuJoCo takes whole steps per controller sample)",
+        )
+    # No robot.effort_limits: ideal actuators, as for the model plant (a URDF's own
+    # efforts are reported, not enforced).
+    limits = np.full(plant.model.n_z, np.inf) if limits is None else limits
+    return MujocoPlant(plant.model, settings, limits=limits)
+
+
+def _plant(scenario: Scenario, model, limits: np.ndarray | None = None) -> ModelPlant:
+    """The simulated robot: ``[plant]``, or the controller's own model; its inputs saturate
+    at ``limits`` (``robot.effort_limits``) when given."""
+    spec = scenario.plant
+    sat = None if limits is None else jnp.asarray(limits)
     if spec is None:
-        return ModelPlant(model)
+        return ModelPlant(model, sat)
     name, params = plant_params(scenario.robot, spec)
     # Validated already: build from the parameters as they are.
     true_model = build_robot(name, params, scenario.robot.urdf_source())
@@ -400,7 +508,7 @@ def _plant(scenario: Scenario, model) -> ModelPlant:
     if spec.payload is not None:
         true_model = with_payload(true_model, spec.payload.mass)
     # Plants that differ only in their values (a robustness study's) share one program.
-    return ModelPlant(traced(true_model))
+    return ModelPlant(traced(true_model), sat)
 
 
 def _disturbances(scenario: Scenario, model, t_end: float) -> Disturbances:
@@ -477,12 +585,16 @@ class RunResult:
     summary : dict
         ``summary.json`` (docs/results.md).
     raw : RawSolution
+    twin : RunResult or None
+        With a MuJoCo plant: the same scenario on the reduced model at the same sample
+        time, what the MuJoCo run is compared with.
     """
 
     setup: Setup
     trajectory: dict[str, np.ndarray]
     summary: dict[str, Any]
     raw: RawSolution
+    twin: RunResult | None = None
 
     @property
     def completed(self) -> bool:
@@ -495,15 +607,52 @@ def simulate(setup: Setup) -> RunResult:
 
     A failed run (divergence, solver failure) still returns its partial trajectory with
     ``summary["completed"] = False`` and a ``failure`` message; nothing is raised here.
+    With a MuJoCo plant the same scenario also runs on the reduced model (``twin``), and
+    ``summary["plant"]["model_twin"]`` says how far the two runs' end effectors part.
     """
+    result = _simulate(setup)
+    if setup.host_plant is None:
+        return result
+    import dataclasses
+
+    twin = _simulate(dataclasses.replace(setup, host_plant=None))
+    summary = dict(result.summary)
+    summary["plant"] = {**summary["plant"], "model_twin": twin_summary(result, twin)}
+    return dataclasses.replace(result, summary=summary, twin=twin)
+
+
+def twin_summary(run: RunResult, twin: RunResult) -> dict[str, Any]:
+    """A MuJoCo run against the same scenario on the reduced model: the distance between
+    their end effectors (m) over the samples both reached, and the twin's own numbers."""
+    a, b = run.trajectory, twin.trajectory
+    n = min(len(a["t"]), len(b["t"]))
+    dist = np.linalg.norm(a["p"][:n] - b["p"][:n], axis=1)
+    after = a["t"][:n] >= run.setup.controller.reference.approach_time() + 1.0
+    return {
+        "completed": twin.completed,
+        "max_path_error_after_approach": twin.summary["max_path_error_after_approach"],
+        "max_end_effector_distance_m": float(dist.max()) if n else None,
+        "max_end_effector_distance_after_approach_m": float(dist[after].max())
+        if after.any()
+        else None,
+        "wall_time_s": twin.summary["wall_time_s"],
+    }
+
+
+def _simulate(setup: Setup) -> RunResult:
     opts = setup.options
     t0 = time.perf_counter()
-    raw = simulate_loop(setup.plant, setup.controller, setup.start, opts, setup.disturbances)
+    sim_plant = setup.host_plant if setup.host_plant is not None else setup.plant
+    raw = simulate_loop(sim_plant, setup.controller, setup.start, opts, setup.disturbances)
     wall = time.perf_counter() - t0
     loop = make_loop(setup.plant, setup.controller, setup.q0, setup.disturbances.forces)
     full = evaluate_outputs(loop, raw, setup.disturbances.forces)
-    metrics = run_metrics(full, setup.knot_times, setup.controller.reference.approach_time())
-    traj = {k: full[k] for k in TRAJECTORY_KEYS}
+    knot_times = setup.knot_times
+    governor = setup.controller.governor
+    if governor is not None:
+        knot_times = _crossings(full, setup.knot_params)
+    metrics = run_metrics(full, knot_times, setup.controller.reference.approach_time())
+    traj = {k: full[k] for k in (*TRAJECTORY_KEYS, *LIMITED_KEYS) if k in full}
     sc = setup.scenario
     summary: dict[str, Any] = {
         "scenario": sc.name,
@@ -534,10 +683,31 @@ def simulate(setup: Setup) -> RunResult:
         "solver": solver_summary(opts, raw),
         "robot": robot_summary(sc.robot.model, setup.controller.model, metrics),
     }
+    if setup.plant.limits is not None:
+        summary["actuators"] = actuator_metrics(full, np.asarray(setup.plant.limits))
+    if governor is not None:
+        summary["governor"] = {
+            "margin": float(governor.margin),
+            "recover": float(governor.recover),
+            "brake": float(governor.brake),
+            **governor_metrics(full, sc.run_duration(), setup.path.domain[1]),
+        }
     if raw.status != "completed":
         summary["failure"] = failure_message(setup, raw, traj)
     summary["warnings"] = implausible(traj)
+    if governor is not None and not summary["governor"]["arrived"] and summary["completed"]:
+        summary["warnings"].append(
+            f"the end of the path was not reached within t_end = {opts.t_end:g} s: the "
+            "governor slowed the path more than that; set simulation.t_end longer"
+        )
     return RunResult(setup, traj, summary, raw)
+
+
+def _crossings(traj: dict[str, np.ndarray], knot_params: np.ndarray) -> np.ndarray:
+    """When a run's path parameter crossed each knot (interpolated; reached knots only)."""
+    u, t = traj["path_param"], traj["t"]
+    reached = [k for k in np.asarray(knot_params, float) if len(u) and u[-1] >= k]
+    return np.array([np.interp(k, u, t) for k in reached])
 
 
 def robot_summary(name: str, model: MobileManipulator, metrics: dict[str, Any]) -> dict[str, Any]:
@@ -617,7 +787,37 @@ def plant_summary(setup: Setup) -> dict[str, Any]:
         out["noise"] = {"seed": ds.seed, "sigma_q": ds.noise_q, "sigma_z": ds.noise_z}
     if ds.delay_samples:
         out["delay_samples"] = ds.delay_samples
+    if setup.host_plant is not None:
+        import dataclasses
+
+        host = setup.host_plant
+        out["kind"] = spec.kind if spec is not None else "model"
+        out["mujoco"] = dataclasses.asdict(host.settings)
+        out["contacts"] = contact_summary(host.records(), host.unstable_at)
     return out
+
+
+def contact_summary(records: dict[str, np.ndarray], unstable_at: float | None) -> dict[str, Any]:
+    """What the non-holonomic model ignores, from a MuJoCo run's contact records: peak slip
+    of the wheel contacts (m/s), the smallest wheel load (N; 0 is a lift-off), the base's
+    largest roll and pitch (rad), and when MuJoCo found the simulation unstable."""
+    if not len(records["t"]):
+        return {"unstable_at": unstable_at}
+    normal = records["normal_force"]
+    return {
+        "peak_slip_lateral_m_s": float(np.max(np.abs(records["slip_lateral"]))),
+        "peak_slip_longitudinal_m_s": float(np.max(np.abs(records["slip_longitudinal"]))),
+        "min_wheel_load_N": float(np.min(normal)),
+        "lift_off_s": float(np.sum(np.any(normal <= 0.0, axis=1)) * _record_step(records)),
+        "peak_roll_rad": float(np.max(np.abs(records["roll"]))),
+        "peak_pitch_rad": float(np.max(np.abs(records["pitch"]))),
+        "unstable_at": unstable_at,
+    }
+
+
+def _record_step(records: dict[str, np.ndarray]) -> float:
+    t = records["t"]
+    return float(np.median(np.diff(t))) if len(t) > 1 else 0.0
 
 
 def failure_message(setup: Setup, raw: RawSolution, traj: dict[str, np.ndarray]) -> str:
@@ -642,6 +842,19 @@ def failure_message(setup: Setup, raw: RawSolution, traj: dict[str, np.ndarray])
         )
         hint = "check the gains, the initial state and the path's frame"
     return str(NumericalError(f"{what}; {hint}", t=t_fail, u=u_fail))
+
+
+def _html_report(result: RunResult, folder: Path, figures: bool) -> list[Path]:
+    """``report.html`` (plotly, the ``[report]`` extra) beside the figures of a completed
+    run: a view of the files ``summary.json`` lists, written after it."""
+    if not (figures and result.completed):
+        return []
+    from pathfollow.viz.html_report import report_available, write_run_report
+
+    if not report_available():
+        return []
+    setup = result.setup
+    return [write_run_report(folder, scenario=setup.scenario, model=setup.controller.model)]
 
 
 def _sha256(path: Path) -> str:
@@ -684,6 +897,9 @@ def write_results(
                     out / "trajectory.csv", traj, labels=result.setup.controller.model.labels
                 )
             )
+            host = getattr(result.setup, "host_plant", None)
+            if host is not None:
+                written.append(write_npz_atomic(out / "plant_contacts.npz", host.records()))
             if figures:
                 written += _figures(result, out / "figures")
             if animation:
@@ -717,7 +933,8 @@ def _figure_context(result: RunResult) -> dict[str, Any]:
     a, b = setup.path.domain
     u = np.linspace(a, b, 2000)
     return {
-        "knot_times": setup.knot_times.tolist(),
+        # A governed run crosses its knots later than planned: the summary has when.
+        "knot_times": list(result.summary.get("knot_times", setup.knot_times.tolist())),
         "knot_params": setup.knot_params.tolist(),
         "approach_duration": setup.controller.reference.approach_time(),
         "scenario_name": setup.scenario.name,
@@ -725,19 +942,77 @@ def _figure_context(result: RunResult) -> dict[str, Any]:
         "path_xyz": setup.path.evaluate(u, embed=True),
         "path_u": u,
         "model": setup.controller.model,
+        **_limit_context(setup),
     }
+
+
+def _limit_context(setup: Setup) -> dict[str, Any]:
+    """The actuator limits and the governor's settings, for the controls and speed figures."""
+    limits = setup.plant.limits
+    gov, ref = setup.controller.governor, setup.controller.reference
+    return {
+        "effort_limits": None if limits is None else np.asarray(limits).tolist(),
+        "governor_margin": None if gov is None else float(gov.margin),
+        "nominal_rate": None if ref.udot_fn is not None else float(ref.udot_const),
+        "ramp": float(ref.ramp),
+    }
+
+
+#: With a MuJoCo plant: the run against its reduced-model twin, in ``figures/``.
+PLANT_COMPARISON_FIGURE = "mujoco-vs-model.png"
 
 
 def _figures(result: RunResult, folder: Path) -> list[Path]:
     from pathfollow.viz.run_figures import write_run_figures
 
-    return list(write_run_figures(result.trajectory, folder, **_figure_context(result)))
+    ctx = _figure_context(result)
+    written = list(write_run_figures(result.trajectory, folder, **ctx))
+    host = result.setup.host_plant
+    if result.twin is not None and host is not None:
+        from pathfollow.viz.comparison_figures import plant_comparison_figure
+
+        written.append(
+            plant_comparison_figure(
+                result.twin.trajectory,
+                result.trajectory,
+                host.records(),
+                folder / PLANT_COMPARISON_FIGURE,
+                model=ctx["model"],
+                scenario_name=ctx["scenario_name"],
+            )
+        )
+    return written
+
+
+#: Said once per process when a MuJoCo run falls back to the matplotlib animation.
+_GL_FALLBACK_SAID: list[bool] = []
 
 
 def _animation(result: RunResult, target: Path) -> list[Path]:
     from pathfollow.viz.animation import write_animation
 
     ctx = _figure_context(result)
+    host = result.setup.host_plant
+    if host is not None:
+        from pathfollow.viz.mujoco_render import mujoco_gl_reason, render_mujoco_animation
+
+        times, qpos = host.qpos_history()
+        # 10 frames/s at 480x360: MuJoCo renders ~0.1 s a frame on a CPU (40 s of path).
+        made = render_mujoco_animation(
+            host, times, qpos, target, fps=10, width=480, height=360,
+            path_xyz=ctx["path_xyz"], title=ctx["scenario_name"],
+        )  # fmt: skip
+        if made is not None:
+            return [made]
+        if not _GL_FALLBACK_SAID:
+            _GL_FALLBACK_SAID.append(True)
+            import sys
+
+            print(
+                "note: MuJoCo cannot render here (" + mujoco_gl_reason() + "); the animation "
+                "is matplotlib's drawing of the reduced model",
+                file=sys.stderr,
+            )
     write_animation(
         result.trajectory,
         target,
@@ -868,6 +1143,7 @@ def run_scenario(
         raise
     with hook("write", setup, folder):
         files = write_results(result, folder, figures=figures, animation=animation)
+        files += _html_report(result, folder, figures)
     if check and not result.completed:
         partial = folder / "trajectory.partial.npz"
         raise NumericalError(f"{result.summary['failure']}; partial trajectory in {partial}")

@@ -42,6 +42,8 @@ FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
 StrictInt = Annotated[int, Strict()]
+#: An actuator's effort limit (N m or N): positive, ``inf`` for an unlimited input.
+EffortLimit = Annotated[float, Strict(), Field(gt=0)]
 
 
 def _show(value: Any, limit: int = 60) -> str:
@@ -138,6 +140,8 @@ class RobotSpec(_Strict):
     actuated: list[str] | None = None
     locked: dict[str, FiniteFloat] = Field(default_factory=dict)
     wheels: Annotated[list[str], _length(2, "two joint names, right then left")] | None = None
+    # Actuator effort limits: one per input (inf for none), or "urdf" for the URDF's own.
+    effort_limits: list[EffortLimit] | Literal["urdf"] | None = None
 
     def parameters(self) -> dict[str, float]:
         """The table of the model's parameters: ``base`` for URDF robots, else ``params``."""
@@ -192,6 +196,14 @@ class NullspaceSpec(_Strict):
     manipulability: NonNegativeFloat = 0.0
 
 
+class GovernorSpec(_Strict):
+    """``controller.governor``: the torque-aware path speed (needs ``robot.effort_limits``)."""
+
+    margin: Annotated[float, Strict(), Field(gt=0, le=1, allow_inf_nan=False)] = 0.9
+    recover: PositiveFloat = 1.0
+    brake: PositiveFloat = 20.0
+
+
 class ControllerSpec(_Strict):
     """``[controller]``: gains and the way zdot_ref is obtained."""
 
@@ -202,6 +214,7 @@ class ControllerSpec(_Strict):
     damping: NonNegativeFloat = 0.0
     weights: list[PositiveFloat] | None = None
     nullspace: NullspaceSpec | None = None
+    governor: GovernorSpec | None = None
 
     # Validated by hand before pydantic sees the union: its per-branch errors would report
     # "not a valid number" for a list with one bad entry.
@@ -217,17 +230,53 @@ class PayloadSpec(_Strict):
     at: Literal["end_effector"] = "end_effector"
 
 
+#: ``[plant]`` keys of the MuJoCo plant (``kind = "mujoco"``), with its settings' names.
+MUJOCO_KEYS = (
+    "timestep", "integrator", "friction", "solref", "solimp", "cone", "noslip_iterations",
+    "wheel_contact", "wheel_width", "wheel_inertia", "wheel_mass", "caster_radius", "caster_x",
+    "caster_y",
+)  # fmt: skip
+
+
 class PlantSpec(_Strict):
     """``[plant]``: the simulated robot, when it is not the controller's model.
 
     Absent: the plant is the controller's model (``[robot]``). Present: the plant is
     ``model`` (default ``robot.model``) with ``[robot.params]`` and then ``params`` applied,
-    plus the payload; the controller keeps ``[robot]``.
+    plus the payload; the controller keeps ``[robot]``. ``kind = "mujoco"`` simulates that
+    robot in MuJoCo (wheels on a floor through contact), with the keys of
+    :data:`MUJOCO_KEYS`.
     """
 
+    kind: Literal["model", "mujoco"] = "model"
     model: str | None = None
     params: dict[str, FiniteFloat] = Field(default_factory=dict)
     payload: PayloadSpec | None = None
+    timestep: PositiveFloat | None = None
+    integrator: Literal["implicitfast", "RK4", "Euler", "implicit"] | None = None
+    friction: (
+        Annotated[list[NonNegativeFloat], _length(3, "[sliding, torsional, rolling]")] | None
+    ) = None
+    solref: Annotated[list[FiniteFloat], _length(2, "[time constant, damping ratio]")] | None = None
+    solimp: Annotated[list[FiniteFloat], _length(5, "MuJoCo's 5 impedance numbers")] | None = None
+    cone: Literal["pyramidal", "elliptic"] | None = None
+    noslip_iterations: Annotated[int, Strict(), Field(ge=0, le=1000)] | None = None
+    wheel_contact: Literal["point", "cylinder"] | None = None
+    wheel_width: PositiveFloat | None = None
+    wheel_inertia: PositiveFloat | None = None
+    wheel_mass: PositiveFloat | None = None
+    caster_radius: PositiveFloat | None = None
+    caster_x: list[FiniteFloat] | None = None
+    caster_y: list[FiniteFloat] | None = None
+
+    def mujoco_settings(self) -> dict[str, Any]:
+        """The MuJoCo keys given, as ``MujocoSettings`` arguments (tuples for lists)."""
+        out = {}
+        for key in MUJOCO_KEYS:
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = tuple(value) if isinstance(value, list) else value
+        return out
 
 
 class ForceSpec(_Strict):
@@ -484,6 +533,10 @@ def _check_robot(robot: RobotSpec, plant: PlantSpec | None) -> None:
     entry.params_type.from_mapping(robot.parameters())
     if plant is not None:
         plant_params(robot, plant)
+        if plant.kind != "mujoco":
+            for key in MUJOCO_KEYS:
+                if getattr(plant, key) is not None:
+                    raise InputError(f"plant.{key}", 'only for kind = "mujoco"')
 
 
 def plant_params(robot: RobotSpec, plant: PlantSpec) -> tuple[str, Any]:
@@ -528,6 +581,12 @@ def scenario_from_mapping(data: dict[str, Any], source: str = "scenario") -> Sce
         raise InputError(field, message) from None
     _check_name(scenario.name)
     _check_robot(scenario.robot, scenario.plant)
+    if scenario.controller.governor is not None and scenario.robot.effort_limits is None:
+        raise InputError(
+            "controller.governor",
+            "keeps the torques within the actuators' limits: set robot.effort_limits (a list, "
+            'one per input, or "urdf" for a URDF robot\'s own)',
+        )
     return scenario
 
 
@@ -594,3 +653,14 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         urdf = Path(robot["urdf"]).expanduser()
         robot["urdf"] = str(urdf if urdf.is_absolute() else (path.parent / urdf).resolve())
     return scenario_from_mapping(data, text_name)
+
+
+def robot_model(scenario: Scenario) -> Any:
+    """The controller's model of the scenario's robot (``[robot]``), as
+    :func:`pathfollow.runner.prepare` builds it: a
+    :class:`~pathfollow.robot.MobileManipulator`."""
+    from pathfollow.robot.registry import make_robot
+
+    return make_robot(
+        scenario.robot.model, scenario.robot.parameters(), scenario.robot.urdf_source()
+    )

@@ -27,7 +27,14 @@ from pathfollow import configure
 configure()
 
 # Each command lives in its own module and registers itself on import.
-from pathfollow.cli import _app, path_cmd, robot_cmd, run_cmd  # noqa: E402, F401
+from pathfollow.cli import (  # noqa: E402, F401
+    _app,
+    path_cmd,
+    report_cmd,
+    robot_cmd,
+    run_cmd,
+    sweep_cmd,
+)
 from pathfollow.cli._app import Interrupted, app  # noqa: E402
 
 

@@ -121,14 +121,51 @@ def summary_table(s: dict[str, Any], out: Path) -> Table:
             )
         else:
             table.add_row(key, _fmt(s[key]))
+    acts, names = s.get("actuators"), s.get("robot", {}).get("inputs") or []
     over = s.get("robot", {}).get("over_effort_limit_after_1s")
-    if over:
+    if acts is not None and "saturated_s" in acts:
+        sat = [f"{n} {_fmt(v)} s" for n, v in zip(names, acts["saturated_s"], strict=False) if v]
+        table.add_row("peak demand / effort limit", f"{_fmt(acts['max_demand_ratio'])}")
+        table.add_row("saturated", ", ".join(sat) if sat else "never")
+    elif over:
         table.add_row(
             "over the effort limit (peak / limit)",
             ", ".join(f"{n} {_fmt(v)}x" for n, v in over.items()) + " (reported, not enforced)",
         )
+    gov = s.get("governor")
+    if gov is not None:
+        arrival = (
+            f"arrived at {_fmt(gov['arrival_time'])} s" if gov["arrived"] else "did not arrive"
+        )
+        table.add_row(
+            "speed governor",
+            f"slowest {_fmt(gov['min_speed_factor'])}x at t = "
+            f"{_fmt(gov['time_of_min_speed_factor'])} s, slowed {_fmt(gov['time_slowed_s'])} s; "
+            f"{arrival} "
+            f"(nominal {_fmt(gov['nominal_arrival_time'])} s)",
+        )
     plant = s.get("plant", {"matches_model": True})
-    if plant.get("matches_model", True) and not plant.get("forces"):
+    saturated = acts is not None and any(acts.get("saturated_s", []))
+    if saturated:
+        # Saturation breaks eq. 29's cancellation: the identity is not expected to hold.
+        table.add_row("lyapunov_residual", "n/a: inputs saturated")
+    elif plant.get("kind") == "mujoco":
+        c, twin = plant.get("contacts", {}), plant.get("model_twin", {})
+        table.add_row(
+            "plant: MuJoCo",
+            f"peak slip {_fmt(c.get('peak_slip_lateral_m_s'))} m/s lateral, "
+            f"{_fmt(c.get('peak_slip_longitudinal_m_s'))} m/s along; smallest wheel load "
+            f"{_fmt(c.get('min_wheel_load_N'))} N; roll/pitch {_fmt(c.get('peak_roll_rad'))}/"
+            f"{_fmt(c.get('peak_pitch_rad'))} rad",
+        )
+        if twin:
+            table.add_row(
+                "vs the reduced model",
+                f"end effectors {_fmt(twin.get('max_end_effector_distance_after_approach_m'))} m "
+                f"apart after the approach; the model's path error "
+                f"{_fmt(twin.get('max_path_error_after_approach'))} m",
+            )
+    elif plant.get("matches_model", True) and not plant.get("forces"):
         lyap = s["lyapunov_residual"]
         if lyap.get("samples"):
             table.add_row("lyapunov_residual (median, max)", _fmt([lyap["median"], lyap["max"]]))
@@ -201,7 +238,8 @@ def paper_command(
     out: Annotated[Path, typer.Option("--out", help="Result folder.")] = Path("results/paper"),
     no_animation: Annotated[bool, typer.Option("--no-animation", help="Skip the GIFs.")] = False,
 ) -> None:
-    """Reproduce the paper's study: paper-k3 and paper-k4, every figure, report.md."""
+    """Reproduce the paper's study: paper-k3 and paper-k4, every figure, the knot-spike,
+    robustness and torque studies, report.md."""
     from pathfollow._jax import enable_compilation_cache
     from pathfollow.report import write_paper_report
 
@@ -218,12 +256,12 @@ def paper_command(
         Console().print(summary_table(summary, out / name))
 
 
-STUDIES = ("knot-spikes", "robustness")
+STUDIES = ("knot-spikes", "robustness", "torques")
 
 
 @app.command("study")
 def study_command(
-    name: Annotated[str, typer.Argument(help="The study: knot-spikes or robustness.")],
+    name: Annotated[str, typer.Argument(help="The study: knot-spikes, robustness or torques.")],
     out: Annotated[
         Path | None, typer.Option("--out", help="Result folder (default results/<study>).")
     ] = None,
@@ -236,8 +274,10 @@ def study_command(
         ),
     ] = None,
 ) -> None:
-    """Run a multi-run study: knot-spikes (control jumps at the knots vs offset and Ts) or
-    robustness (paper-k4 under payloads, mass errors, measurement noise and delay)."""
+    """Run a multi-run study: knot-spikes (control jumps at the knots vs offset and Ts),
+    robustness (paper-k4 under payloads, mass errors, measurement noise and delay) or
+    torques (paper-k4 against redundancy resolution, a soft start, actuator limits and the
+    speed governor)."""
     if name not in STUDIES:
         raise InputError("study", f"unknown study '{name}'; available: {', '.join(STUDIES)}")
     if t_end is not None and name != "robustness":
@@ -253,6 +293,12 @@ def study_command(
         require_x64()
         enable_compilation_cache()
         result = robustness_study(out, console=console, t_end=horizon)
+    elif name == "torques":
+        from pathfollow.torque_study import torque_study
+
+        require_x64()
+        enable_compilation_cache()
+        result = torque_study(out, console=console)
     else:
         from pathfollow.study import knot_spike_study
 

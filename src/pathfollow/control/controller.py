@@ -12,6 +12,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from pathfollow.control.governor import SpeedGovernor
 from pathfollow.control.laws import dynamic_torques, kinematic_law
 from pathfollow.control.projection import Projection, project
 from pathfollow.control.redundancy import Redundancy
@@ -19,6 +20,7 @@ from pathfollow.control.references import Reference
 from pathfollow.geometry.bspline import Side
 from pathfollow.geometry.frames import FramedPath
 from pathfollow.robot import G_f
+from pathfollow.robot.reduction import reduced_input_matrix, reduced_mass_matrix
 from pathfollow.small_linalg import mv
 
 ZDOT_REF_MODES: tuple[str, ...] = ("exact", "backward-difference")
@@ -55,6 +57,8 @@ class ControlOutput(NamedTuple):
         Desired position in the path frame.
     proj : Projection
         ``d``, ``L``, ``F``, ``p``, ``r`` and the frame.
+    speed_rate : jax.Array, shape ()
+        With a speed governor, ``sdot``, the rate of the speed factor; else 0.
     """
 
     u: jax.Array
@@ -62,6 +66,7 @@ class ControlOutput(NamedTuple):
     zdot_ref: jax.Array
     d_des: jax.Array
     proj: Projection
+    speed_rate: jax.Array | float = 0.0
 
 
 class PathFollowingController(eqx.Module):
@@ -69,7 +74,9 @@ class PathFollowingController(eqx.Module):
 
     ``redundancy`` (optional) replaces the law's minimum-norm pseudo-inverse by a weighted
     one plus a null-space descent (:mod:`pathfollow.control.redundancy`); None is the
-    paper's law exactly.
+    paper's law exactly. ``governor`` (optional) scales the path speed by a speed factor
+    ``s`` that it lowers near the actuator limits (:mod:`pathfollow.control.governor`);
+    ``s`` is then a state of the loop, passed as ``speed``.
     """
 
     model: eqx.Module
@@ -77,14 +84,26 @@ class PathFollowingController(eqx.Module):
     reference: Reference
     gains: Gains
     redundancy: Redundancy | None = None
+    governor: SpeedGovernor | None = None
+
+    def path_rate(self, t: jax.Array, speed: jax.Array | float = 1.0) -> jax.Array:
+        """``udot = s udot_nom(t)``: the path parameter's rate, shape ()."""
+        udot = self.reference.udot(t)
+        return udot if self.governor is None else udot * speed
 
     def z_ref(
-        self, q: jax.Array, u: jax.Array, t: jax.Array, side: Side = "right"
+        self,
+        q: jax.Array,
+        u: jax.Array,
+        t: jax.Array,
+        side: Side = "right",
+        speed: jax.Array | float = 1.0,
     ) -> tuple[jax.Array, tuple]:
         """Kinematic law z_ref(q, u, t) (eq. 26) and what it was computed from.
 
         ``side`` picks the frame's one-sided limit at a knot (see
-        :func:`~pathfollow.control.projection.project`).
+        :func:`~pathfollow.control.projection.project`). ``speed`` is the governor's speed
+        factor ``s`` (ignored without a governor).
 
         Returns
         -------
@@ -93,7 +112,7 @@ class PathFollowingController(eqx.Module):
             ``(Projection, d_des)``.
         """
         ref = self.reference
-        proj = project(self.model, self.path, q, u, ref.udot(t), side)
+        proj = project(self.model, self.path, q, u, self.path_rate(t, speed), side)
         d_des = ref.d_des(t)
         weights = zeta = None
         if self.redundancy is not None:
@@ -121,6 +140,53 @@ class PathFollowingController(eqx.Module):
         (zr, aux), (zrd, _) = jax.jvp(self.z_ref, (q, u, t), tangent)
         return zr, zrd, aux
 
+    def governed(
+        self,
+        t: jax.Array,
+        q: jax.Array,
+        u: jax.Array,
+        speed: jax.Array,
+        velocity=None,
+    ) -> tuple[ControlOutput, jax.Array]:
+        """The exact law with the speed governor: torques, ``zdot_ref`` and ``sdot``.
+
+        One linearization of ``z_ref(q, u, t, s)`` gives ``zdot_ref`` at ``sdot = 0`` and
+        ``dz_ref/ds``; the governor picks ``sdot`` from the torques they imply
+        (:meth:`SpeedGovernor.rate`), and ``zdot_ref`` includes it: the exact rate along
+        the governed motion.
+
+        Parameters
+        ----------
+        t, u, speed : jax.Array, shape ()
+        q : jax.Array, shape (n_q,)
+        velocity : callable, optional
+            ``z_ref -> z``; the loop passes ``z_ref + e_z`` (it integrates ``e_z``).
+
+        Returns
+        -------
+        out : ControlOutput
+            ``out.speed_rate`` is ``sdot``.
+        z : jax.Array, shape (n_z,)
+        """
+        model, gov = self.model, self.governor
+        (zr, aux), lin = jax.linearize(
+            lambda qq, uu, tt, ss: self.z_ref(qq, uu, tt, speed=ss), q, u, t, speed
+        )
+        proj, d_des = aux
+        z = velocity(zr)
+        one, nil = jnp.ones_like(t), jnp.zeros_like(t)
+        zrd0 = lin(mv(G_f(model, q), z), self.path_rate(t, speed), one, nil)[0]
+        dzr_ds = lin(jnp.zeros_like(q), nil, nil, one)[0]
+        tau0 = dynamic_torques(model, q, z, zr, zrd0, self.gains.Kd)
+        # Eq. 27 is affine in zdot_ref: its sensitivity to sdot is B*^-1 Q* dz_ref/ds.
+        tau_s = jnp.linalg.solve(
+            reduced_input_matrix(model, q), mv(reduced_mass_matrix(model, q), dzr_ds)
+        )
+        sdot = gov.rate(speed, tau0, tau_s)
+        zrd = zrd0 + sdot * dzr_ds
+        tau = tau0 + sdot * tau_s
+        return ControlOutput(tau, zr, zrd, d_des, proj, sdot), z
+
     def control(
         self,
         t: jax.Array,
@@ -128,6 +194,7 @@ class PathFollowingController(eqx.Module):
         z: jax.Array,
         u: jax.Array,
         zdot_ref: jax.Array | None = None,
+        speed: jax.Array | None = None,
     ) -> ControlOutput:
         """Torques at one instant (eq. 26-27) and what they were computed from.
 
@@ -140,7 +207,13 @@ class PathFollowingController(eqx.Module):
             Path parameter.
         zdot_ref : jax.Array, shape (n_z,), optional
             Supplied by a digital controller (backward difference); exact when omitted.
+        speed : jax.Array, shape (), optional
+            The governor's speed factor ``s`` (with a governor: required).
         """
+        if self.governor is not None:
+            if speed is None or zdot_ref is not None:
+                raise ValueError("a governed controller needs speed and the exact zdot_ref")
+            return self.governed(t, q, u, speed, lambda _: z)[0]
         if zdot_ref is None:
             zr, zrd, (proj, d_des) = self.zdot_ref_exact(q, z, u, t)
         else:

@@ -92,6 +92,12 @@ class RealTimeController:
                 "sample_time",
                 "'backward-difference' divides by the sample time; give sample_time > 0 (s)",
             )
+        if getattr(controller, "governor", None) is not None:
+            raise InputError(
+                "controller.governor",
+                "the speed governor's factor is a state of the integrated (continuous) loop; "
+                "the real-time step does not carry it: build the controller without a governor",
+            )
         self._controller = controller
         self._mode = zdot_ref
         self._sample_time = ts

@@ -65,7 +65,9 @@ def make_loop(
     matched = same_model(plant.model, controller.model)
     same_kin = matched or same_kinematics(plant.model, controller.model, q0)
     forced = forces is not None and forces.count > 0
-    return ClosedLoop(plant, controller, matched, same_kin, forced)
+    limited = plant.limits is not None
+    governed = controller.governor is not None
+    return ClosedLoop(plant, controller, matched, same_kin, forced, limited, governed)
 
 
 # Jitted so that each is traced once per compilation, however often diffrax calls it
@@ -181,8 +183,10 @@ def _to_error_batch(controllers: PathFollowingController, y0s: jax.Array) -> jax
     return jax.vmap(lambda c, y: error_coordinates(c, jnp.asarray(0.0), y))(controllers, y0s)
 
 
-def _state(q0, z0, u0) -> jax.Array:
-    return jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
+def _state(q0, z0, u0, governed: bool = False) -> jax.Array:
+    # A governed run starts at the nominal speed (s = 1).
+    tail = [u0, 1.0] if governed else [u0]
+    return jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array(tail)])
 
 
 def simulate_continuous(
@@ -214,20 +218,47 @@ def simulate_continuous(
     require_x64()
     forces = forces if forces is not None else ForceSchedule.none(controller.model.n_q)
     loop = make_loop(plant, controller, q0, forces)
-    x0 = _to_error(controller, _state(q0, z0, u0))
+    x0 = _to_error(controller, _state(q0, z0, u0, loop.governed))
     settings = options.solver
 
     def solve(x, t0, t1, ts, f):
         return _solve_segment(loop, x, t0, t1, ts, f, settings)
 
+    arrived = _arrival_test(controller) if loop.governed else None
+    ts = options.output_times()
     try:
-        ys, code, stats = run_segments(solve, x0, options, [forces], None)
+        ys, code, stats = run_segments(solve, x0, options, [forces], None, arrived)
     except Interrupted as exc:
         ys, _, stats = exc.partial
-        raw = continuous_solution(options.output_times(), ys, 0, stats)
+        raw = continuous_solution(*_until_arrival(controller, ts, ys), 0, stats)
         exc.partial = raw._replace(status="interrupted", t_fail=exc.t)
         raise
-    return continuous_solution(options.output_times(), ys, int(code), stats)
+    if loop.governed:
+        ts, ys = _until_arrival(controller, ts, ys)
+    return continuous_solution(ts, ys, int(code), stats)
+
+
+def _path_end(controller: PathFollowingController) -> float:
+    return float(np.asarray(controller.path.data.breaks)[-1])
+
+
+def _arrival_test(controller: PathFollowingController):
+    i, end = controller.model.n_q + controller.model.n_z, _path_end(controller)
+    return lambda x: bool(np.all(x[..., i] >= end))
+
+
+def _until_arrival(
+    controller: PathFollowingController, ts: np.ndarray, ys: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The samples up to the first one at or past the end of the path (a governed run's
+    end: it has no fixed time); all of them if it was not reached."""
+    if controller.governor is None:
+        return ts, ys
+    u = ys[:, controller.model.n_q + controller.model.n_z]
+    past = np.flatnonzero(np.isfinite(u) & (u >= _path_end(controller)))
+    if not past.size:
+        return ts, ys
+    return ts[: past[0] + 1], ys[: past[0] + 1]
 
 
 def simulate_continuous_batch(
@@ -266,22 +297,33 @@ def simulate_continuous_batch(
         make_loop(p, c, q, f) for p, c, q, f in zip(plants, controllers, q0s, forces, strict=True)
     ]
     flags = {(lp.matched, lp.same_kinematics, lp.forced) for lp in loops}
+    if len({(lp.limited, lp.governed) for lp in loops}) > 1:
+        raise ValueError("a batch must be all limited or all not, all governed or all not")
+    limited, governed = loops[0].limited, loops[0].governed
     if len(flags) > 1:
         # One program serves the batch: every member must take the same vector field.
         same_kin = all(f[1] for f in flags)
         forced = any(f[2] for f in flags)
-        loops = [ClosedLoop(lp.plant, lp.controller, False, same_kin, forced) for lp in loops]
+        loops = [
+            ClosedLoop(lp.plant, lp.controller, False, same_kin, forced, limited, governed)
+            for lp in loops
+        ]
     stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *loops)
-    y0s = jnp.stack([_state(q, z, u0) for q, z in zip(q0s, z0s, strict=True)])
+    y0s = jnp.stack([_state(q, z, u0, governed) for q, z in zip(q0s, z0s, strict=True)])
     x0s = _to_error_batch(stacked.controller, y0s)
     settings = options.solver
 
     def solve(x, t0, t1, ts, f):
         return _solve_segment_batch(stacked, x, t0, t1, ts, f, settings)
 
-    ys, codes, stats = run_segments(solve, x0s, options, list(forces), n)
+    arrived = _arrival_test(controllers[0]) if governed else None
+    ys, codes, stats = run_segments(solve, x0s, options, list(forces), n, arrived)
     ts = options.output_times()
     return [
-        continuous_solution(ts, ys[i], int(codes[i]), {k: v[i] for k, v in stats.items()})
+        continuous_solution(
+            *_until_arrival(controllers[i], ts, ys[i]),
+            int(codes[i]),
+            {k: v[i] for k, v in stats.items()},
+        )
         for i in range(n)
     ]

@@ -98,6 +98,7 @@ def _solve_chunk(
             applied, pending = pending[0], jnp.concatenate([pending[1:], tau[None]])
         else:
             applied = tau
+        applied = plant.saturate(applied)
         force = loop.forces.active_jax(t + 0.5 * ts_ctrl) if loop.forced else None
         h = ts_ctrl / n_sub
         udot = controller.reference.udot

@@ -24,6 +24,15 @@ move alike, :func:`pathfollow.sim.plants.same_kinematics`). ``e_z`` enters the e
 part only through ``z = z_ref + e_z`` in ``zdot_ref`` and ``C z``, with rates of order
 ``K_k`` and the speed, not ``K_d / lambda(Q*)``: the stiff modes stay implicit. For
 ``p = m`` and ``f = 0`` the explicit part collapses to ``-Q^-1 C e_z`` (eq. 29).
+
+*Actuator limits or a speed governor* (:func:`actuated_explicit`). The plant receives
+``sat(tau)``, so the law is evaluated whole and the plant's equation of motion taken as it
+is; the implicit part stays the one above and the explicit part is the rest. While no
+input saturates the two parts add up to the same field; while one does, its ``K_d`` term
+cancels between them (the saturated torque no longer depends on ``e_z``) and the step size
+follows. With a governor the state gains the speed factor ``s``:
+``x = (q, e_z, u, s)``, ``udot = s udot_nom(t)``, ``sdot`` from
+:meth:`~pathfollow.control.controller.PathFollowingController.governed`.
 """
 
 from __future__ import annotations
@@ -33,6 +42,7 @@ import jax
 import jax.numpy as jnp
 
 from pathfollow.control.controller import PathFollowingController
+from pathfollow.control.laws import dynamic_torques
 from pathfollow.geometry.bspline import Side
 from pathfollow.robot import G_f
 from pathfollow.robot.reduction import (
@@ -60,6 +70,10 @@ class ClosedLoop(eqx.Module):
         ``z_ref`` needs a second tangent.
     forced : bool
         An external force acts at some time (static); its value per segment is an argument.
+    limited : bool
+        The plant's inputs saturate (static).
+    governed : bool
+        The controller has a speed governor (static): the state carries ``s`` last.
     """
 
     plant: ModelPlant
@@ -67,6 +81,15 @@ class ClosedLoop(eqx.Module):
     matched: bool = eqx.field(static=True)
     same_kinematics: bool = eqx.field(static=True)
     forced: bool = eqx.field(static=True, default=False)
+    limited: bool = eqx.field(static=True, default=False)
+    governed: bool = eqx.field(static=True, default=False)
+
+
+def speed_factor(controller: PathFollowingController, y: jax.Array) -> jax.Array | float:
+    """The governor's speed factor ``s`` from a state ``(q, z or e_z, u, s)``; 1 without."""
+    if controller.governor is None:
+        return 1.0
+    return y[controller.model.n_q + controller.model.n_z + 1]
 
 
 def acceptable(
@@ -82,9 +105,13 @@ def acceptable(
 def error_coordinates(
     controller: PathFollowingController, t: jax.Array, y: jax.Array, side: Side = "right"
 ) -> jax.Array:
-    """``(q, z, u) -> (q, e_z, u)`` with ``e_z = z - z_ref(q, u, t)``, shape (n_q + n_z + 1,)."""
+    """``(q, z, u) -> (q, e_z, u)`` with ``e_z = z - z_ref(q, u, t)``, shape (n_q + n_z + 1,).
+
+    A governed loop's speed factor ``s`` (after ``u``) is carried along unchanged.
+    """
     q, z, u = split_state(controller.model, y)
-    return jnp.concatenate([q, z - controller.z_ref(q, u, t, side)[0], u[None]])
+    zr = controller.z_ref(q, u, t, side, speed_factor(controller, y))[0]
+    return jnp.concatenate([q, z - zr, y[q.size + z.size :]])
 
 
 def physical_coordinates(
@@ -92,7 +119,8 @@ def physical_coordinates(
 ) -> jax.Array:
     """``(q, e_z, u) -> (q, z, u)``, the inverse of :func:`error_coordinates`."""
     q, e_z, u = split_state(controller.model, x)
-    return jnp.concatenate([q, controller.z_ref(q, u, t, side)[0] + e_z, u[None]])
+    zr = controller.z_ref(q, u, t, side, speed_factor(controller, x))[0]
+    return jnp.concatenate([q, zr + e_z, x[q.size + e_z.size :]])
 
 
 def matched_explicit(loop: ClosedLoop, t: jax.Array, x: jax.Array, force: jax.Array) -> jax.Array:
@@ -131,7 +159,7 @@ def matched_implicit(loop: ClosedLoop, t: jax.Array, x: jax.Array) -> jax.Array:
     model = loop.controller.model
     q, e_z, _ = split_state(model, x)
     e_dot = -cholesky_solve(reduced_mass_matrix(model, q), loop.controller.gains.Kd * e_z)
-    return jnp.concatenate([jnp.zeros_like(q), e_dot, jnp.zeros((1,), e_dot.dtype)])
+    return jnp.concatenate([jnp.zeros_like(q), e_dot, jnp.zeros_like(x[q.size + e_z.size :])])
 
 
 def _input_map(plant_model, model, q: jax.Array, v: jax.Array) -> jax.Array:
@@ -188,11 +216,56 @@ def mismatched_implicit(loop: ClosedLoop, t: jax.Array, x: jax.Array) -> jax.Arr
     q, e_z, _ = split_state(m, x)
     push = _input_map(p, m, q, loop.controller.gains.Kd * e_z)
     e_dot = -cholesky_solve(reduced_mass_matrix(p, q), push)
-    return jnp.concatenate([jnp.zeros_like(q), e_dot, jnp.zeros((1,), e_dot.dtype)])
+    return jnp.concatenate([jnp.zeros_like(q), e_dot, jnp.zeros_like(x[q.size + e_z.size :])])
+
+
+def actuated_explicit(loop: ClosedLoop, t: jax.Array, x: jax.Array, force: jax.Array) -> jax.Array:
+    """Non-stiff part with saturating actuators or a speed governor (module docstring).
+
+    The law's torques (exact ``zdot_ref``, with the governor's ``sdot``), the plant's
+    acceleration under their saturation, and the implicit part taken back out.
+
+    Parameters
+    ----------
+    loop
+        ``loop.limited`` or ``loop.governed``.
+    t : jax.Array, shape ()
+    x : jax.Array, shape (n_q + n_z + 1,) or (n_q + n_z + 2,)
+        ``(q, e_z, u)``, and ``s`` when governed.
+    force : jax.Array, shape (n_q,)
+    """
+    controller, plant = loop.controller, loop.plant
+    m = controller.model
+    q, e_z, u = split_state(m, x)
+    one = jnp.ones_like(t)
+    if loop.governed:
+        s = speed_factor(controller, x)
+        out, z = controller.governed(t, q, u, s, lambda zr: zr + e_z)
+        tau, zrd, sdot = out.u, out.zdot_ref, out.speed_rate
+    else:
+        s, sdot = one, jnp.zeros_like(t)
+        zr, lin = jax.linearize(lambda qq, uu, tt: controller.z_ref(qq, uu, tt)[0], q, u, t)
+        z = zr + e_z
+        zrd = lin(mv(G_f(m, q), z), controller.reference.udot(t), one)
+        tau = dynamic_torques(m, q, z, zr, zrd, controller.gains.Kd)
+    udot = controller.path_rate(t, s)
+    qdot = mv(G_f(plant.model, q), z)
+    if not loop.same_kinematics:
+        zrd = jax.jvp(
+            lambda qq, uu, tt, ss: controller.z_ref(qq, uu, tt, speed=ss)[0],
+            (q, u, t, s * one),
+            (qdot, udot, one, sdot),
+        )[1]
+    _, zdot = plant.rhs(q, z, plant.saturate(tau), force if loop.forced else None)
+    stiff = implicit_part(loop, t, x)[q.size : q.size + z.size]
+    tail = [udot[None], sdot[None]] if loop.governed else [udot[None]]
+    return jnp.concatenate([qdot, zdot - zrd - stiff, *tail])
 
 
 def explicit_part(loop: ClosedLoop, t: jax.Array, x: jax.Array, force: jax.Array) -> jax.Array:
     """The explicit (non-stiff) part for this loop, shape (n_q + n_z + 1,)."""
+    if loop.limited or loop.governed:
+        return actuated_explicit(loop, t, x, force)
     if loop.matched:
         return matched_explicit(loop, t, x, force)
     return mismatched_explicit(loop, t, x, force)
@@ -230,6 +303,6 @@ def carry_across(controller: PathFollowingController, t: jax.Array, x: jax.Array
         ``(q, e_z, u)`` at ``t`` from the left.
     """
     _, _, u = split_state(controller.model, x)
-    x = x.at[-1].set(_snap_to_break(controller, u))
+    x = x.at[controller.model.n_q + controller.model.n_z].set(_snap_to_break(controller, u))
     y = physical_coordinates(controller, t, x, side="left")
     return error_coordinates(controller, t, y, side="right")

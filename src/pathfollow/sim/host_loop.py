@@ -48,8 +48,10 @@ def _path_error(controller: PathFollowingController, q, u, t) -> jax.Array:
 
 
 @eqx.filter_jit
-def _udot(reference, t) -> jax.Array:
-    return reference.udot(t)
+def _advance(reference, u, t, h, n: int) -> jax.Array:
+    """``u`` after ``n`` sub-steps of ``h`` from ``t`` at the rate held over each (as the
+    compiled digital loop's frozen-time RK4 advances it); one dispatch per sample."""
+    return jax.lax.fori_loop(0, n, lambda i, uu: uu + h * reference.udot(t + i * h), u)
 
 
 @eqx.filter_jit
@@ -130,12 +132,16 @@ def simulate_host(
     ref = controller.reference
     noisy = noise is not None and noise.active
     plant.reset(q0, z0)
-    u = float(u0)
+    # np.float64, never a Python float, wherever a compiled function takes it: filter_jit
+    # holds Python floats static, which would compile _path_error and _advance once per value.
+    u = np.float64(u0)
     pending = [np.zeros(n_z)] * options.delay_samples
     ys = np.full((ts.size, n_q + n_z + 1), np.nan)
     taus = np.full((ts.size, n_z), np.nan)
     zrds = np.full((ts.size, n_z), np.nan)
-    h = ts_ctrl / options.substeps()
+    substeps = options.substeps()
+    h = ts_ctrl / substeps
+    limits = getattr(plant, "limits", None)
     status, t_fail = "completed", None
     report(0.0)
     k = 0
@@ -158,10 +164,13 @@ def simulate_host(
                 if pending:
                     pending.append(tau)
                     tau = pending.pop(0)
+                if limits is not None:
+                    # What the actuators deliver: the saved controls are the applied ones.
+                    tau = np.clip(tau, -limits, limits)
                 f = forces.active(t + 0.5 * ts_ctrl) if forces is not None else None
                 plant.step(tau, ts_ctrl, f)
                 # The controller's clock, integrated as the compiled loop does.
-                u += sum(h * float(_udot(ref, t + i * h)) for i in range(options.substeps()))
+                u = np.float64(_advance(ref, u, np.float64(t), np.float64(h), substeps))
                 k += 1
             taus[j], zrds[j] = tau, law.zdot_ref
             if j % max(1, ts.size // 100) == 0:

@@ -122,10 +122,12 @@ def write_npz_atomic(target: str | os.PathLike[str], arrays: dict[str, np.ndarra
 _CSV_LAYOUT: dict[str, tuple[tuple[str, ...], tuple[str, ...]] | None] = {
     "t": (("s",), ("",)),
     "path_param": (("-",), ("",)),
+    "speed_factor": (("-",), ("",)),
     "q": None,
     "z": None,
     "z_ref": None,
     "controls": None,
+    "controls_demanded": None,
     "d": (("m",), ("1", "2", "3")),
     "d_des": (("m",), ("1", "2", "3")),
     "p": (("m",), ("x", "y", "z")),
@@ -134,7 +136,9 @@ _CSV_LAYOUT: dict[str, tuple[tuple[str, ...], tuple[str, ...]] | None] = {
     "torsion": (("1/m",), ("",)),
 }
 #: Which of a model's labels name the columns of its arrays (``RobotLabels`` fields).
-ROBOT_ARRAYS: dict[str, str] = {"q": "q", "z": "z", "z_ref": "z", "controls": "u"}
+ROBOT_ARRAYS: dict[str, str] = {
+    "q": "q", "z": "z", "z_ref": "z", "controls": "u", "controls_demanded": "u",
+}  # fmt: skip
 
 
 def csv_columns(

@@ -115,3 +115,67 @@ def run_metrics(
         "min_lambda_Q": float(np.min(traj["lambda_min_Q"])) if len(t) else float("nan"),
         "min_sigma_L": float(np.min(traj["sigma_min_L"])) if len(t) else float("nan"),
     }
+
+
+def actuator_metrics(traj: dict[str, np.ndarray], limits: np.ndarray) -> dict[str, object]:
+    """``summary.json``'s ``actuators``: what the law demanded against what was delivered.
+
+    Parameters
+    ----------
+    traj
+        Arrays with ``t``, ``controls`` (delivered) and ``controls_demanded`` (N, n_z).
+    limits : numpy.ndarray, shape (n_z,)
+        Effort limits (``inf``: none).
+
+    Returns
+    -------
+    dict
+        ``effort_limits`` (None for unlimited), ``max_abs_demanded``, ``max_abs_delivered``,
+        ``saturated_s`` (time each input spent with its demand beyond the limit, summed
+        over output intervals), ``saturated_fraction`` and ``max_demand_ratio``
+        (``max_i |demanded_i| / limit_i``).
+    """
+    t, demanded, delivered = traj["t"], traj["controls_demanded"], traj["controls"]
+    if not len(t):
+        return {"effort_limits": [float(v) if np.isfinite(v) else None for v in limits]}
+    dt = np.diff(t, append=t[-1])
+    over = np.abs(demanded) > limits
+    span = float(t[-1] - t[0]) or 1.0
+    ratio = np.abs(demanded) / limits
+    return {
+        "effort_limits": [float(v) if np.isfinite(v) else None for v in limits],
+        "max_abs_demanded": np.max(np.abs(demanded), axis=0).tolist(),
+        "max_abs_delivered": np.max(np.abs(delivered), axis=0).tolist(),
+        "saturated_s": (over * dt[:, None]).sum(axis=0).tolist(),
+        "saturated_fraction": ((over * dt[:, None]).sum(axis=0) / span).tolist(),
+        "max_demand_ratio": float(np.max(ratio)),
+        "max_demand_ratio_per_input": np.max(ratio, axis=0).tolist(),
+    }
+
+
+def governor_metrics(
+    traj: dict[str, np.ndarray], nominal_duration: float, path_end: float
+) -> dict[str, object]:
+    """``summary.json``'s ``governor``: how much the path was slowed and when it arrived.
+
+    Parameters
+    ----------
+    traj
+        Arrays with ``t``, ``path_param`` and ``speed_factor`` (N).
+    nominal_duration
+        When the path's end is reached without the governor (s).
+    path_end
+        The last path parameter.
+    """
+    t, u, s = traj["t"], traj["path_param"], traj["speed_factor"]
+    arrived = bool(len(u) and u[-1] >= path_end - 1e-9)
+    slowed = s < 0.99
+    dt = np.diff(t, append=t[-1]) if len(t) else t
+    return {
+        "arrived": arrived,
+        "arrival_time": float(np.interp(path_end, u, t)) if arrived else None,
+        "nominal_arrival_time": float(nominal_duration),
+        "min_speed_factor": float(np.min(s)) if len(s) else float("nan"),
+        "time_of_min_speed_factor": float(t[int(np.argmin(s))]) if len(s) else float("nan"),
+        "time_slowed_s": float(np.sum(dt[slowed])),
+    }

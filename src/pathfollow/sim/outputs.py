@@ -16,7 +16,7 @@ from pathfollow.robot.reduction import (
     reduced_mass_matrix,
 )
 from pathfollow.sim.disturbances import ForceSchedule
-from pathfollow.sim.fields import ClosedLoop
+from pathfollow.sim.fields import ClosedLoop, speed_factor
 from pathfollow.sim.solution import RawSolution, split_state
 from pathfollow.small_linalg import mv
 
@@ -98,20 +98,33 @@ def lyapunov_terms_plant(
 @eqx.filter_jit
 def _evaluate(loop: ClosedLoop, forces: ForceSchedule, ts: jax.Array, ys: jax.Array, taus, zrds):
     controller = loop.controller
-    general = not loop.matched or loop.forced
+    general = not loop.matched or loop.forced or loop.limited or loop.governed
 
     def one(t, y, tau_given, zrd_given):
         q, z, u = split_state(controller.model, y)
-        if zrd_given is None:
+        s = speed_factor(controller, y)
+        if loop.governed:
+            out = controller.control(t, q, z, u, speed=s)
+        elif zrd_given is None:
             out = controller.control(t, q, z, u)
         else:
             out = controller.control(t, q, z, u, zdot_ref=zrd_given)
-        tau = out.u if tau_given is None else tau_given
+        # The continuous loop's plant receives the law's torque through its saturation; a
+        # digital loop saved what it applied.
+        tau = loop.plant.saturate(out.u) if tau_given is None else tau_given
         if general:
             force = forces.active_jax(t)
             # The exact zdot_ref along the model's motion is the true rate when the two move
             # alike; a digital controller's backward difference never is.
             rate = out.zdot_ref if zrd_given is None and loop.same_kinematics else None
+            if rate is None and loop.governed:
+                one_t = jnp.ones_like(t)
+                rate = jax.jvp(
+                    lambda qq, uu, tt, ss: controller.z_ref(qq, uu, tt, speed=ss)[0],
+                    (q, u, t, s),
+                    (mv(G_f(loop.plant.model, q), z), controller.path_rate(t, s), one_t,
+                     out.speed_rate),
+                )[1]  # fmt: skip
             vdot, target, floor = lyapunov_terms_plant(
                 loop, t, q, z, u, tau, force, out.z_ref, rate
             )
@@ -122,8 +135,11 @@ def _evaluate(loop: ClosedLoop, forces: ForceSchedule, ts: jax.Array, ys: jax.Ar
             # Where the true end effector is, not where the controller's model puts it.
             p = loop.plant.model.guidance_point(q)
             d = mv(out.proj.frame.S.T, p - out.proj.r)
+        limited = {"controls_demanded": out.u} if loop.limited else {}
         return {
             "controls": tau,
+            **limited,
+            "speed_factor": s * jnp.ones_like(t),
             "z_ref": out.z_ref,
             "zdot_ref": out.zdot_ref,
             "d": d,
@@ -198,8 +214,10 @@ def evaluate_outputs(
     Returns
     -------
     dict
-        ``t (N)``, ``q (N,n_q)``, ``z (N,n_z)``, ``path_param (N)``, ``controls``, ``z_ref``,
-        ``zdot_ref`` (N,n_z), ``d``, ``d_des``, ``p``, ``r`` (N,3), ``S`` (N,3,3),
+        ``t (N)``, ``q (N,n_q)``, ``z (N,n_z)``, ``path_param (N)``, ``speed_factor (N)``,
+        ``controls`` (as delivered, after saturation), ``controls_demanded`` (with actuator
+        limits: the law's), ``z_ref``, ``zdot_ref`` (N,n_z), ``d``, ``d_des``, ``p``, ``r``
+        (N,3), ``S`` (N,3,3),
         ``curvature``, ``torsion`` (N; Bishop: k1, k2), ``lyapunov_vdot``,
         ``lyapunov_target``, ``lyapunov_floor``, ``lambda_min_Q``, ``sigma_min_L`` (N).
     """

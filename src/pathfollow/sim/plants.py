@@ -36,9 +36,19 @@ class ModelPlant(eqx.Module):
     model : MobileManipulator
         The true robot: its own masses, inertias, geometry (may differ from the
         controller's model).
+    limits : jax.Array, shape (n_z,), optional
+        Actuator effort limits (N m or N; ``inf`` for none): the plant's input saturates
+        there, ``tau -> clip(tau, -limits, limits)``. None: ideal actuators.
     """
 
     model: MobileManipulator
+    limits: jax.Array | None = None
+
+    def saturate(self, tau: jax.Array) -> jax.Array:
+        """What the actuators deliver of a demanded ``tau``, shape (n_z,)."""
+        if self.limits is None:
+            return tau
+        return jnp.clip(tau, -self.limits, self.limits)
 
     def rhs(
         self, q: jax.Array, z: jax.Array, tau: jax.Array, force: jax.Array | None = None
@@ -50,7 +60,8 @@ class ModelPlant(eqx.Module):
         q : jax.Array, shape (n_q,)
         z : jax.Array, shape (n_z,)
         tau : jax.Array, shape (n_z,)
-            Inputs (wheel torques, joint torques/forces).
+            Inputs (wheel torques, joint torques/forces) as delivered (after
+            :meth:`saturate`).
         force : jax.Array, shape (n_q,), optional
             External generalized force on ``q``.
 

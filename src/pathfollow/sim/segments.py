@@ -58,8 +58,12 @@ def run_segments(
     options: ContinuousOptions,
     forces: Sequence[ForceSchedule],
     batch: int | None,
+    arrived: Callable[[np.ndarray], bool] | None = None,
 ):
     """Drive ``solve`` over :func:`segment_plan` from the host; returns stacked results.
+
+    ``arrived`` (optional) is asked after each segment with the state it ended at: True
+    ends the run there (a governed run, whose end of path has no fixed time).
 
     Shapes carry a leading batch axis when ``batch`` is not None. Members that stop (an
     event, a solver failure) keep their code; later segments start from their last state.
@@ -105,7 +109,7 @@ def run_segments(
             if v.shape == lead and key.startswith("num_"):
                 totals[key] = totals.get(key, 0) + np.where(running, v, 0)
         report(t1 / bounds[-1])
-        if not np.any(code == 0):
+        if not np.any(code == 0) or (arrived is not None and arrived(np.asarray(x))):
             break
     return ys, code, totals
 

@@ -15,6 +15,10 @@ Trajectory arrays (N samples)::
     path_param (N), p (N,3), r (N,3), S (N,3,3) (columns T, N, B), curvature (N),
     torsion (N) (for a Bishop frame: k1, k2).
 
+A run with actuator limits also has ``controls_demanded`` (N,n_z), the law's torques
+before the plant saturated them (``controls`` is what was delivered), and a governed run
+``speed_factor`` (N), the governor's ``s`` in [0, 1]; :func:`plot_speed` draws it.
+
 The robot's sizes and the names and units of ``q``, ``z`` and ``u`` come from its model
 (``model.labels``, see :class:`pathfollow.robot.description.RobotLabels`): one curve per
 entry, panels grouped by kind (wheels and arm joints, torques and forces), whatever the
@@ -50,9 +54,15 @@ if TYPE_CHECKING:
     from pathfollow.robot.description import MobileManipulator
 
 __all__ = [
+    "GOVERNED_FIGURE_NAMES",
     "RUN_FIGURE_NAMES",
+    "arrival_time",
+    "check_effort_limits",
     "component_colors",
+    "demand_ratios",
+    "is_governed",
     "load_trajectory",
+    "nominal_path_param",
     "plot_controls",
     "plot_controls_knots",
     "plot_curvature_torsion",
@@ -60,6 +70,7 @@ __all__ = [
     "plot_frames",
     "plot_path_3d",
     "plot_reference",
+    "plot_speed",
     "save_figure",
     "write_run_figures",
 ]
@@ -73,6 +84,11 @@ RUN_FIGURE_NAMES: tuple[str, ...] = (
     "controls.png",
     "controls-knots.png",
 )
+#: Written after :data:`RUN_FIGURE_NAMES` only for a governed run (a ``speed_factor`` that
+#: is not all 1): ``speed.png``, the speed factor, the path parameter against the nominal
+#: one and how close the inputs came to their limits (:func:`plot_speed`). A separate
+#: tuple because every run writes :data:`RUN_FIGURE_NAMES`, in that order.
+GOVERNED_FIGURE_NAMES: tuple[str, ...] = ("speed.png",)
 
 # Panels of the inputs by unit: title and axis label (other units get their own panel).
 _INPUT_KINDS: dict[str, tuple[str, str]] = {
@@ -85,6 +101,21 @@ _KNOT_STYLE: dict[str, Any] = {"color": "0.45", "ls": "--", "lw": 0.8, "zorder":
 _APPROACH_STYLE: dict[str, Any] = {"color": "k", "ls": ":", "lw": 1.0, "zorder": 0}
 # Below this |value| the log plots stop: double-precision noise, not a signal.
 _LOG_FLOOR = 1e-16
+# Effort limits in the input's own colour (the legend shows one neutral "limit" entry), and
+# the demanded torque where the plant clipped it: thin and dotted, under the delivered one.
+# Long dashes, heavier than the knots' short grey ones, so the two never read alike.
+_LIMIT_STYLE: dict[str, Any] = {"ls": (0, (7, 3)), "lw": 1.3, "alpha": 0.9, "zorder": 1}
+_DEMANDED_STYLE: dict[str, Any] = {"ls": ":", "lw": 0.8, "zorder": 1}
+# Demanded and delivered differ by more than this (relative to the limit): saturated.
+_SATURATION_TOL = 1e-9
+# The governor's margin, and the limit itself, in the demand-ratio panels.
+# Neutral colours: the inputs' own colours are all taken by their curves.
+_MARGIN_STYLE: dict[str, Any] = {"color": "0.35", "ls": "-.", "lw": 1.1, "zorder": 1}
+_RATIO_LIMIT_STYLE: dict[str, Any] = {"color": "0.1", "ls": "-", "lw": 1.1, "zorder": 1}
+# Above the limit the plant saturates: shaded, so the limit line needs no colour of its own.
+_OVER_LIMIT_SHADE: dict[str, Any] = {"color": "tab:red", "alpha": 0.08, "lw": 0, "zorder": 0}
+# Reference lines at s = 1 and, in the u panel, the nominal run.
+_NOMINAL_STYLE: dict[str, Any] = {"color": "0.35", "ls": "--", "lw": 1.1}
 
 
 # ------------------------------------------------------------------------- labels
@@ -319,6 +350,182 @@ def _clip_note(ax: Axes, t: np.ndarray, y: np.ndarray, names: Sequence[str], uni
             color="0.25",
             bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.8", "alpha": 0.85},
         )
+
+
+# ------------------------------------------------------------- limits and governor
+
+
+def check_effort_limits(
+    effort_limits: Sequence[float] | np.ndarray,
+    model: MobileManipulator | None = None,
+    *,
+    name: str = "effort_limits",
+) -> np.ndarray:
+    """The effort limits as a float array, checked against the robot's inputs.
+
+    Parameters
+    ----------
+    effort_limits : sequence of float, length n_z
+        One limit per input (N m or N), in the order of ``model.labels.u``; ``inf`` for an
+        unlimited input.
+    model : MobileManipulator, optional
+        The robot; the reference robot by default.
+    name : str
+        The argument's name, for the error message.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_z,)
+
+    Raises
+    ------
+    ValueError
+        When there is not one limit per input, or one is not positive (or is NaN).
+    """
+    m = _model(model)
+    n_z = int(m.n_z)
+    try:
+        lim = np.asarray(effort_limits, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be {n_z} numbers, got {effort_limits!r}") from exc
+    if lim.shape != (n_z,):
+        raise ValueError(
+            f"{name} needs one limit per input ({n_z}: {', '.join(m.labels.u)}), "
+            f"got shape {lim.shape}"
+        )
+    if np.any(np.isnan(lim)) or np.any(lim <= 0):
+        raise ValueError(f"{name} must be positive (inf for an unlimited input), got {lim}")
+    return lim
+
+
+def _demanded(tr: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The law's torques before saturation (N, n_z); ``controls`` for a run without limits."""
+    u = np.asarray(tr["controls"], dtype=float)
+    if "controls_demanded" not in tr:
+        return u
+    dem = np.asarray(tr["controls_demanded"], dtype=float)
+    if dem.shape != u.shape:
+        raise ValueError(
+            f"trajectory 'controls_demanded' has shape {dem.shape}, expected {u.shape} "
+            "(that of 'controls')"
+        )
+    return dem
+
+
+def demand_ratios(traj: Mapping[str, Any], effort_limits: np.ndarray) -> np.ndarray:
+    """``|u_i| / limit_i`` of the demanded inputs: 1 at the limit, 0 for unlimited ones.
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Uses ``controls_demanded`` (N, n_z), or ``controls`` for a run without it.
+    effort_limits : numpy.ndarray, shape (n_z,)
+        As returned by :func:`check_effort_limits`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, n_z)
+    """
+    return np.abs(_demanded(traj)) / np.asarray(effort_limits, dtype=float)[None, :]
+
+
+def is_governed(traj: Mapping[str, Any]) -> bool:
+    """Whether a trajectory is that of a governed run: a ``speed_factor`` not all 1."""
+    return "speed_factor" in traj and bool(np.any(np.asarray(traj["speed_factor"]) != 1.0))
+
+
+def nominal_path_param(
+    t: np.ndarray,
+    nominal_rate: float,
+    ramp: float = 0.0,
+    *,
+    u0: float = 0.0,
+    path_end: float | None = None,
+) -> np.ndarray:
+    """The path parameter of the same run without a governor, ``u_nom(t)``.
+
+    ``u0 + rate (t - ramp/2)`` after the soft start; inside it the quintic blend's integral
+    ``rate ramp x^4 (5/2 - 3x + x^2)``, ``x = t / ramp`` (as in
+    :meth:`pathfollow.control.references.Reference.time_to_advance`); ``rate t`` for
+    ``ramp = 0``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Times (s), from the start of the run at t = 0.
+    nominal_rate : float
+        The path speed ``udot`` after the soft start (1/s).
+    ramp : float
+        Length of the soft start (s); 0 for the paper's step.
+    u0 : float
+        Path parameter at t = 0.
+    path_end : float, optional
+        Where the path ends: ``u_nom`` stays there once it arrives.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+    """
+    t = np.maximum(np.asarray(t, dtype=float), 0.0)
+    rate, ramp = float(nominal_rate), float(ramp)
+    if ramp > 0.0:
+        x = np.minimum(t / ramp, 1.0)
+        inside = rate * ramp * x**4 * (2.5 - 3.0 * x + x * x)
+        advance = np.where(t < ramp, inside, rate * (t - 0.5 * ramp))
+    else:
+        advance = rate * t
+    u = u0 + advance
+    return u if path_end is None else np.minimum(u, path_end)
+
+
+def arrival_time(t: np.ndarray, u: np.ndarray, path_end: float) -> float | None:
+    """When the path parameter first reaches ``path_end``, interpolated; None if never.
+
+    Parameters
+    ----------
+    t, u : numpy.ndarray, shape (N,)
+        Times and path parameter of a run.
+    path_end : float
+        The path's last parameter value.
+
+    Returns
+    -------
+    float or None
+    """
+    reached = np.flatnonzero(u >= path_end - 1e-9)
+    if reached.size == 0:
+        return None
+    i = int(reached[0])
+    if i == 0 or u[i] == u[i - 1]:
+        return float(t[i])
+    return float(np.interp(path_end, u[i - 1 : i + 1], t[i - 1 : i + 1]))
+
+
+def _knot_crossings(
+    t: np.ndarray,
+    u: np.ndarray,
+    knot_params: Sequence[float],
+    fallback: Sequence[float],
+    nominal_rate: float | None,
+) -> list[float]:
+    """When a governed run crossed each knot: the governor delays them past the nominal times.
+
+    A knot the run never reached keeps a time after its end (extrapolated at the nominal
+    rate, else the given one pushed past the end), so the figures still list it as outside.
+    """
+    u_mono = np.maximum.accumulate(u)
+    out = []
+    for k, (kp, tk) in enumerate(zip(knot_params, fallback, strict=False)):
+        i = int(np.searchsorted(u_mono, kp, side="left"))
+        if i < len(u_mono):
+            lo = max(i - 1, 0)
+            xp, fp = u_mono[lo : i + 1], t[lo : i + 1]
+            out.append(float(fp[-1] if xp[0] == xp[-1] else np.interp(kp, xp, fp)))
+        elif nominal_rate:
+            out.append(float(t[-1] + (kp - u_mono[-1]) / nominal_rate))
+        else:
+            out.append(float(max(tk, t[-1] + 1e-3 * (k + 1))))
+    return out
 
 
 # ------------------------------------------------------------------------ figures
@@ -710,6 +917,102 @@ def plot_errors(
     return fig
 
 
+def _draw_limits(
+    ax: Axes,
+    t: np.ndarray,
+    cols: Sequence[int],
+    limits: np.ndarray | None,
+    demanded: Mapping[int, np.ndarray],
+    colors: Sequence[str],
+) -> list[Line2D]:
+    """The ``±limit`` lines of the inputs ``cols`` and their saturated demands, in their
+    colours; returns the legend entries (one "limit", one "demanded") for what was drawn.
+
+    The lines are labelled ``_limit <j>`` / ``_demanded <j>`` (hidden from legends) so that
+    a reader of the figure can find them.
+    """
+    if limits is None:
+        return []
+    handles = []
+    limited = [j for j in cols if np.isfinite(limits[j])]
+    if limited:
+        handles.append(Line2D([], [], color="0.3", label="limit", **_LIMIT_STYLE))
+    for value in sorted({float(limits[j]) for j in limited}):
+        same = [j for j in limited if limits[j] == value]
+        # Inputs with equal limits share the line: their dashes take turns (each colour
+        # shows, none hides the others), and the line is named at its right end.
+        on, off = _LIMIT_STYLE["ls"][1]
+        period = (on + off) * len(same)
+        for k, j in enumerate(same):
+            dashes = (k * (on + off), (on, period - on))
+            for sign in (1.0, -1.0):
+                ax.axhline(
+                    sign * value,
+                    color=colors[j],
+                    label=f"_limit {j}",
+                    **{**_LIMIT_STYLE, "ls": dashes},
+                )
+    shown = [j for j in cols if j in demanded]
+    for j in shown:
+        ax.plot(t, demanded[j], color=colors[j], label=f"_demanded {j}", **_DEMANDED_STYLE)
+    if shown:
+        handles.append(Line2D([], [], color="0.3", label="demanded (saturated)", **_DEMANDED_STYLE))
+    return handles
+
+
+def _label_limits(
+    ax: Axes, cols: Sequence[int], limits: np.ndarray | None, colors: Sequence[str]
+) -> None:
+    """Name the inputs of each ``+limit`` line at its right end (once the y-range is set).
+
+    Limits closer than a text line (4 % of the y-range) share one label, bottom to top:
+    ``"limits of u_8 (3); u_1, u_2 (6)"``, so that labels never overprint each other.
+    """
+    if limits is None:
+        return
+    limited = [j for j in cols if np.isfinite(limits[j])]
+    values = sorted({float(limits[j]) for j in limited})
+    lo, hi = ax.get_ylim()
+    clusters: list[list[float]] = []
+    for v in values:
+        if clusters and v - clusters[-1][-1] < 0.04 * (hi - lo):
+            clusters[-1].append(v)
+        else:
+            clusters.append([v])
+    for cluster in clusters:
+        parts = []
+        for v in cluster:
+            names = ", ".join(f"$u_{{{j + 1}}}$" for j in limited if limits[j] == v)
+            parts.append(names if len(cluster) == 1 else f"{names} ({v:.3g})")
+        same = [j for j in limited if limits[j] in cluster]
+        ax.text(
+            0.995,
+            cluster[-1],
+            ("limit of " if len(cluster) == 1 else "limits of ") + "; ".join(parts),
+            transform=ax.get_yaxis_transform(),
+            ha="right",
+            va="bottom",
+            fontsize=7,
+            color=colors[same[0]] if len(same) == 1 else "0.25",
+        )
+
+
+def _with_limits(
+    lim: tuple[float, float] | None, y: np.ndarray, limits: np.ndarray
+) -> tuple[float, float] | None:
+    """y-limits that hold the finite ``±limits`` with a small margin, and the data ``y``
+    (or only its part ``lim`` kept, when that cut an initial transient); None without any
+    finite limit (autoscale, as without limits)."""
+    finite = limits[np.isfinite(limits)]
+    if finite.size == 0:
+        return lim
+    top = float(finite.max())
+    lo, hi = lim if lim is not None else (float(np.min(y)), float(np.max(y)))
+    lo, hi = min(lo, -top), max(hi, top)
+    pad = 0.05 * (hi - lo)
+    return lo - pad, hi + pad
+
+
 def plot_controls(
     traj: Mapping[str, Any],
     *,
@@ -718,6 +1021,7 @@ def plot_controls(
     approach_duration: float | None = None,
     skip_s: float = 1.0,
     scenario_name: str = "",
+    effort_limits: Sequence[float] | None = None,
 ) -> Figure:
     """Control signals (eq. 27): torques in one panel, forces (prismatic joints) in another
     (Fig. 9a/15).
@@ -727,10 +1031,16 @@ def plot_controls(
     follow the rest of the run (so knot spikes stay readable) and the clipped peak is
     written in the panel.
 
+    With ``effort_limits``, each limited input's ``±limit`` is a dashed line in its colour
+    (the y-range always includes them) and, where the plant saturated the law's torque
+    (``controls_demanded`` differs from ``controls``), the demanded one is drawn thin and
+    dotted in the same colour. Without them the figure is the one of a run without limits.
+
     Parameters
     ----------
     traj : Mapping[str, array_like]
-        Trajectory arrays; uses ``t, controls``.
+        Trajectory arrays; uses ``t, controls`` and, with limits, ``controls_demanded``
+        (N, n_z) if present.
     model : MobileManipulator, optional
         The robot (sizes, names and units of ``u``); the reference robot by default.
     knot_times : sequence of float
@@ -741,15 +1051,31 @@ def plot_controls(
         Length of the initial transient ignored when scaling.
     scenario_name : str
         Put in the title.
+    effort_limits : sequence of float, length n_z, optional
+        One limit per input (N m or N), ``inf`` for an unlimited one.
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        When ``effort_limits`` has not one positive entry per input.
     """
     m = _model(model)
     lab = m.labels
+    limits = None if effort_limits is None else check_effort_limits(effort_limits, m)
     tr = load_trajectory(traj, sizes=(m.n_q, m.n_z))
     t, u = tr["t"], tr["controls"]
+    # Only saturated inputs get their demand drawn: elsewhere it is the delivered curve.
+    shown_demand: dict[int, np.ndarray] = {}
+    if limits is not None:
+        dem = _demanded(tr)
+        scale = np.where(np.isfinite(limits), limits, 1.0)
+        for j in range(int(m.n_z)):
+            if np.any(np.abs(dem[:, j] - u[:, j]) > _SATURATION_TOL * scale[j]):
+                shown_demand[j] = dem[:, j]
     colors = component_colors(max(int(m.n_z), 3))
     groups = _input_groups(lab.u_units)
     ratios = [1.4] + [1.0] * (len(groups) - 1)
@@ -766,13 +1092,21 @@ def plot_controls(
         ax.set_title(f"({chr(ord('a') + k)}) {title}", loc="left", fontsize=10)
         _mark_times(ax, t, knot_times, approach_duration)
         ax.grid(alpha=0.3)
-        lim = _robust_limits(t, u[:, cols], skip_s)
+        extra = _draw_limits(ax, t, cols, limits, shown_demand, colors)
+        scaled = u[:, cols]
+        demanded_cols = [shown_demand[j] for j in cols if j in shown_demand]
+        if demanded_cols:
+            scaled = np.column_stack([scaled, *demanded_cols])
+        lim = _robust_limits(t, scaled, skip_s)
+        if limits is not None:
+            lim = _with_limits(lim, scaled, limits[cols])
         if lim is not None:
             ax.set_ylim(*lim)
             _clip_note(ax, t, u[:, cols], [lab.u_tex[j] for j in cols], _unit(unit))
+        _label_limits(ax, cols, limits, colors)
         lines = [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
         ax.legend(
-            handles=lines + markers,
+            handles=lines + extra + markers,
             fontsize=8,
             loc="center left",
             bbox_to_anchor=(1.01, 0.5),
@@ -905,6 +1239,218 @@ def plot_controls_knots(
     return fig
 
 
+def _ratio_panel(
+    ax: Axes,
+    t: np.ndarray,
+    ratio: np.ndarray,
+    margin: float | None,
+    *,
+    labels: Sequence[str],
+    colors: Sequence[str],
+    top_k: int = 3,
+) -> list[int]:
+    """The demand ratio ``max_i |u_i| / limit_i`` (a wide grey band) and that of the
+    ``top_k`` inputs that come closest to their limits (their colours), with the margin
+    and 1 as lines and the region above the limit shaded.
+
+    Returns the indexes of the inputs drawn, closest first.
+    """
+    peak = ratio.max(axis=0) if ratio.size else np.zeros(ratio.shape[1])
+    order = [int(j) for j in np.argsort(-peak, kind="stable")[:top_k] if peak[j] > 0]
+    for j in order:
+        ax.plot(t, ratio[:, j], color=colors[j], lw=1.0, label=labels[j])
+    ax.plot(
+        t,
+        ratio.max(axis=1),
+        color="k",
+        lw=3.5,
+        alpha=0.3,
+        # A wide band beneath: the input that sets the maximum still shows its colour.
+        zorder=1.5,
+        label="max over inputs",
+    )
+    if margin is not None:
+        ax.axhline(margin, label=f"governor margin {margin:.3g}", **_MARGIN_STYLE)
+    ax.axhline(1.0, label="limit", **_RATIO_LIMIT_STYLE)
+    ax.axhspan(1.0, 1e3, label="above: saturated", **_OVER_LIMIT_SHADE)
+    return order
+
+
+def _ratio_ylim(ax: Axes, t: np.ndarray, ratio_max: np.ndarray, cap: float = 2.5) -> None:
+    """0 to a little above the limit (or the peak demand, up to ``cap``, the rest noted)."""
+    peak = float(np.max(ratio_max)) if ratio_max.size else 0.0
+    ax.set_ylim(0.0, max(1.08, min(1.05 * peak, cap)))
+    if peak > cap:
+        i = int(np.argmax(ratio_max))
+        ax.text(
+            0.99,
+            0.97,
+            f"off scale: {peak:.3g} x the limit at t = {t[i]:.3g} s",
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=7,
+            color="0.25",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.8", "alpha": 0.85},
+        )
+
+
+def plot_speed(
+    traj: Mapping[str, Any],
+    *,
+    model: MobileManipulator | None = None,
+    effort_limits: Sequence[float] | None = None,
+    margin: float | None = None,
+    nominal_rate: float | None = None,
+    ramp: float = 0.0,
+    scenario_name: str = "",
+    knot_times: Sequence[float] = (),
+    path_end: float | None = None,
+) -> Figure:
+    """The speed governor at work: speed factor, path parameter, closeness to the limits.
+
+    Three panels over time: (a) the speed factor ``s``, its minimum marked; (b) the path
+    parameter ``u`` against ``u_nom``, that of the same run without a governor
+    (:func:`nominal_path_param`), both arrival times marked, and on the right axis the lag
+    ``u_nom - u``; (c) the demand ratio ``max_i |u_i| / limit_i`` of the demanded inputs
+    (``controls_demanded``), with the inputs that come closest to their limits, the
+    governor's margin and the limit (1).
+
+    Parameters
+    ----------
+    traj : Mapping[str, array_like]
+        Trajectory arrays; uses ``t, path_param, controls``, ``speed_factor`` (N) and
+        ``controls_demanded`` (N, n_z) if present (else ``s = 1`` and ``controls``).
+    model : MobileManipulator, optional
+        The robot (sizes, names of ``u``); the reference robot by default.
+    effort_limits : sequence of float, length n_z, optional
+        One limit per input, ``inf`` for an unlimited one; without them panel (c) is empty.
+    margin : float, optional
+        The governor's margin (it keeps ``|u_i| <= margin limit_i``), drawn in (c).
+    nominal_rate : float, optional
+        The path speed ``udot`` after the soft start; without it ``u_nom`` is not drawn.
+    ramp : float
+        Length of the soft start (s), 0 for none.
+    scenario_name : str
+        Put in the title.
+    knot_times : sequence of float
+        When the run crossed the interior knots, drawn as dashed lines.
+    path_end : float, optional
+        The path's last parameter value; by default the largest ``u`` of the run (its end
+        once the run arrived). ``u_nom`` stops there.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        When ``effort_limits`` has not one positive entry per input, or ``nominal_rate``
+        or ``ramp`` are not positive and non-negative.
+    """
+    m = _model(model)
+    lab = m.labels
+    limits = None if effort_limits is None else check_effort_limits(effort_limits, m)
+    if nominal_rate is not None and not (np.isfinite(nominal_rate) and nominal_rate > 0):
+        raise ValueError(f"nominal_rate must be positive, got {nominal_rate!r}")
+    if not (np.isfinite(ramp) and ramp >= 0):
+        raise ValueError(f"ramp must be a non-negative time (s), got {ramp!r}")
+    tr = load_trajectory(traj, sizes=(m.n_q, m.n_z))
+    t, u = tr["t"], tr["path_param"]
+    speed = np.asarray(tr.get("speed_factor", np.ones_like(t)), dtype=float)
+    if speed.shape != t.shape:
+        raise ValueError(f"trajectory 'speed_factor' has shape {speed.shape}, expected {t.shape}")
+    end = float(np.max(u)) if path_end is None else float(path_end)
+    colors = component_colors(max(int(m.n_z), 3))
+
+    fig = Figure(figsize=(10.0, 9.0), layout="constrained")
+    ax_s, ax_u, ax_r = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [1, 1.2, 1.2]})
+    markers = _marker_handles(t, knot_times, None)
+
+    # (a) The speed factor; its axis starts a little below the minimum, not at 0, so that
+    # a 15 % slow-down is not a thin sliver at the top.
+    ax_s.plot(t, speed, color="tab:blue", lw=1.4, label="speed factor $s$")
+    ax_s.axhline(1.0, label="nominal ($s = 1$)", **_NOMINAL_STYLE)
+    i_min = int(np.argmin(speed))
+    # A scatter, not a one-point line, which _show_sparse_samples would restyle.
+    min_mark = ax_s.scatter(
+        [t[i_min]],
+        [speed[i_min]],
+        marker="v",
+        color="tab:blue",
+        s=36,
+        zorder=3,
+        label=f"min $s$ = {speed[i_min]:.3g} at t = {t[i_min]:.3g} s",
+    )
+    s_lo = float(speed.min())
+    ax_s.set_ylim(max(0.0, s_lo - 0.15 * (1.0 - s_lo) - 0.02), 1.0 + 0.1 * (1.0 - s_lo) + 0.02)
+    ax_s.set_ylabel("$s$")
+    ax_s.set_title("(a) speed factor of the governor", loc="left", fontsize=10)
+
+    # (b) u against the nominal one: the curves differ by a few percent, hence the lag on
+    # the right axis, which shows where the governor lost time.
+    ax_u.plot(t, u, color="tab:blue", lw=1.4, label="$u$ (governed)")
+    t_arr = arrival_time(t, u, end)
+    if t_arr is not None:
+        ax_u.axvline(t_arr, color="tab:blue", ls=":", lw=1.2, label=f"arrival t = {t_arr:.4g} s")
+    lag_ax = None
+    if nominal_rate is not None:
+        u_nom = nominal_path_param(t, nominal_rate, ramp, u0=float(u[0]), path_end=end)
+        ax_u.plot(t, u_nom, label="$u_{nom}$ (no governor)", **_NOMINAL_STYLE)
+        t_nom = arrival_time(t, u_nom, end)
+        if t_nom is not None:
+            ax_u.axvline(
+                t_nom, color="0.35", ls=":", lw=1.2, label=f"nominal arrival t = {t_nom:.4g} s"
+            )
+        lag_ax = ax_u.twinx()
+        lag_ax.fill_between(t, 0.0, u_nom - u, color="tab:orange", alpha=0.25, lw=0)
+        lag_ax.plot(t, u_nom - u, color="tab:orange", lw=1.0, label="lag $u_{nom} - u$")
+        lag_ax.set_ylabel("lag $u_{nom} - u$", color="tab:orange")
+        lag_ax.tick_params(axis="y", colors="tab:orange")
+        lag_top = float(np.max(u_nom - u)) if t.size else 0.0
+        # The lag's axis leaves the top half to the legend and the upper half of u(t).
+        lag_ax.set_ylim(0.0, 2.2 * max(lag_top, 1e-9))
+    ax_u.set_ylabel("path parameter $u$")
+    ax_u.set_title("(b) path parameter with and without the governor", loc="left", fontsize=10)
+    handles = [ln for ln in ax_u.get_lines() if not ln.get_label().startswith("_")]
+    if lag_ax is not None:
+        handles += lag_ax.get_lines()
+    ax_u.legend(handles=handles, fontsize=8, loc="upper left")
+
+    # (c) How close the law's demand came to the limits.
+    if limits is not None:
+        ratio = demand_ratios(tr, limits)
+        u_names = [f"$u_{{{j + 1}}} = {lab.u_tex[j]}$" for j in range(int(m.n_z))]
+        _ratio_panel(ax_r, t, ratio, margin, labels=u_names, colors=colors)
+        _ratio_ylim(ax_r, t, ratio.max(axis=1))
+        ax_r.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    else:
+        ax_r.text(
+            0.5, 0.5, "no effort limits given", ha="center", va="center", transform=ax_r.transAxes
+        )
+    ax_r.set_ylabel(r"$|u_i| \,/\, u_{i,max}$")
+    ax_r.set_title(
+        "(c) demanded input relative to its limit (closest inputs)", loc="left", fontsize=10
+    )
+
+    for ax in (ax_s, ax_u, ax_r):
+        _mark_times(ax, t, knot_times, None)
+        ax.grid(alpha=0.3)
+    ax_s.legend(
+        handles=[*ax_s.get_lines()[:2], min_mark, *markers],
+        fontsize=8,
+        loc="center left",
+        bbox_to_anchor=(1.01, 0.5),
+    )
+    ax_r.set_xlabel("time $t$ [s]")
+    if t.size > 1:
+        ax_r.set_xlim(t[0], t[-1])
+    fig.suptitle(run_title(scenario_name, "speed governor"))
+    _show_sparse_samples(fig)
+    return fig
+
+
 # ------------------------------------------------------------------------- saving
 
 
@@ -943,8 +1489,17 @@ def write_run_figures(
     model: MobileManipulator | None = None,
     snapshots: bool = True,
     dpi: float = DPI,
+    effort_limits: Sequence[float] | None = None,
+    governor_margin: float | None = None,
+    nominal_rate: float | None = None,
+    ramp: float = 0.0,
 ) -> list[Path]:
     """Write every figure of one run into ``out_dir``.
+
+    A governed run (``speed_factor`` not all 1) also gets ``speed.png``
+    (:data:`GOVERNED_FIGURE_NAMES`, :func:`plot_speed`), and its knots are marked where the
+    run crossed them (``path_param`` reaching ``knot_params``), not at ``knot_times``: the
+    governor delays the crossings.
 
     Parameters
     ----------
@@ -975,17 +1530,37 @@ def write_run_figures(
         Also write ``robot-snapshots.png`` (the robot at five instants).
     dpi : float
         Resolution of every PNG.
+    effort_limits : sequence of float, length n_z, optional
+        The actuators' limits (``inf`` for an unlimited input), drawn in ``controls.png``
+        and ``speed.png``; None for a run without limits.
+    governor_margin : float, optional
+        The governor's margin (fraction of the limits it keeps to), for ``speed.png``.
+    nominal_rate : float, optional
+        The path speed ``udot`` after the soft start, for ``speed.png``'s ``u_nom``.
+    ramp : float
+        Length of the soft start (s), for ``u_nom``.
 
     Returns
     -------
     list of pathlib.Path
-        The files written, in the order of :data:`RUN_FIGURE_NAMES` (then the snapshot).
+        The files written, in the order of :data:`RUN_FIGURE_NAMES`, then ``speed.png``
+        for a governed run, then the snapshot.
+
+    Raises
+    ------
+    ValueError
+        When ``effort_limits`` has not one positive entry per input (checked before any
+        file is written).
     """
     m = _model(model)
+    limits = None if effort_limits is None else check_effort_limits(effort_limits, m)
     tr = load_trajectory(traj, sizes=(m.n_q, m.n_z))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     knots = list(knot_times)
+    governed = is_governed(tr)
+    if governed and knot_params is not None and len(knot_params) == len(knots):
+        knots = _knot_crossings(tr["t"], tr["path_param"], knot_params, knots, nominal_rate)
     xyz = None if path_xyz is None else np.asarray(path_xyz, dtype=float)
     common = {"scenario_name": scenario_name}
     robot = {"model": m, **common}
@@ -1004,12 +1579,27 @@ def write_run_figures(
             tr, knot_times=knots, approach_duration=approach_duration, **robot
         ),
         "controls.png": lambda: plot_controls(
-            tr, knot_times=knots, approach_duration=approach_duration, **robot
+            tr,
+            knot_times=knots,
+            approach_duration=approach_duration,
+            effort_limits=limits,
+            **robot,
         ),
         "controls-knots.png": lambda: plot_controls_knots(
             tr, knot_times=knots, knot_params=knot_params, **robot
         ),
     }
+    if governed:
+        builders["speed.png"] = lambda: plot_speed(
+            tr,
+            effort_limits=limits,
+            margin=governor_margin,
+            nominal_rate=nominal_rate,
+            ramp=ramp,
+            knot_times=knots,
+            path_end=None if path_u is None else float(np.max(path_u)),
+            **robot,
+        )
     written = [save_figure(build(), out / name, dpi=dpi) for name, build in builders.items()]
     if snapshots:
         written.append(
