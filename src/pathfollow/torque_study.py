@@ -76,7 +76,10 @@ def _row(key: str, what: str, s: dict[str, Any]) -> dict[str, Any]:
 
 
 def _markdown(
-    rows: list[dict[str, Any]], limits: list[float], margin: float, worst: tuple[str, float, float]
+    rows: list[dict[str, Any]],
+    limits: list[float],
+    margin: float,
+    worst: tuple[str, float, float, str],
 ) -> str:
     def g(x: Any) -> str:
         return "–" if x is None else f"{x:.3g}"
@@ -105,7 +108,7 @@ def _markdown(
         f"{g(soft['max_path_error_after_approach'])} m (published: "
         f"{g(k4['max_path_error_after_approach'])} m).",
         "",
-        f"At twice the speed the same law would ask {worst[0]} for {g(worst[1])} "
+        f"At twice the speed the same law would ask {g(worst[1])} {worst[3]} of {worst[0]} "
         f"({worst[2]:.2f}× its limit); with effort limits {limits} (N·m, N for the "
         "prismatic joint) the "
         f"governor keeps every demand within {margin:.0%} of its limit (largest demand / "
@@ -186,7 +189,8 @@ def torque_study(
     free = np.abs(loaded["paper-k4-limits-unlimited"][0]["controls"])
     ratio = free.max(axis=0) / np.asarray(limits)
     j = int(np.argmax(ratio))
-    worst = (model.labels.u[j], float(free[:, j].max()), float(ratio[j]))
+    unit = model.labels.u_units[j]
+    worst = (model.labels.u[j], float(free[:, j].max()), float(ratio[j]), unit)
     markdown = _markdown(rows, limits, margin, worst)
     result = {
         "rows": rows,

@@ -316,6 +316,9 @@ def _check_complete(out: Path, first: Path) -> dict[str, str]:
         elif path.suffix == ".png":
             with Image.open(path) as im:
                 im.verify()
+        elif path.suffix == ".html":
+            # report.html, written after summary.json: whole when it ends its document.
+            assert data.rstrip().endswith(b"</html>")
         else:
             raise AssertionError(f"unexpected file {rel}")
     assert set(state) == _rel_files(first), "a result file went missing"
