@@ -6,6 +6,7 @@ gains or initial states, and differentiated. Per-run state (q, z, u) is kept apa
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import equinox as eqx
@@ -146,7 +147,7 @@ class PathFollowingController(eqx.Module):
         q: jax.Array,
         u: jax.Array,
         speed: jax.Array,
-        velocity=None,
+        velocity: Callable[[jax.Array], jax.Array],
     ) -> tuple[ControlOutput, jax.Array]:
         """The exact law with the speed governor: torques, ``zdot_ref`` and ``sdot``.
 
@@ -159,8 +160,9 @@ class PathFollowingController(eqx.Module):
         ----------
         t, u, speed : jax.Array, shape ()
         q : jax.Array, shape (n_q,)
-        velocity : callable, optional
-            ``z_ref -> z``; the loop passes ``z_ref + e_z`` (it integrates ``e_z``).
+        velocity : callable
+            ``z_ref -> z``: the measured ``z`` for a controller, ``z_ref + e_z`` for the
+            loop (which integrates ``e_z``).
 
         Returns
         -------
