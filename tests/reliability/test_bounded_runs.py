@@ -95,8 +95,8 @@ def warm_digital(tmp_path_factory: pytest.TempPathFactory) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_long_digital_run_stops_on_a_signal(warm_digital, tmp_path: Path, signum, code):
-    # 20 s: on a loaded 2-core machine start-up and the cached program's load take ~10 s.
-    got, err, partial = _interrupt(tmp_path, LONG_DIGITAL, signum, after=20.0)
+    # 30 s: on a loaded 2-core machine start-up and the cached program's load take 10-20 s.
+    got, err, partial = _interrupt(tmp_path, LONG_DIGITAL, signum, after=30.0)
     assert got == code, err
     arrays = _check_partial(partial, err)
     # The compiled program came from the cache: samples were computed before the signal.

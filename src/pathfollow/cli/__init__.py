@@ -42,6 +42,7 @@ def _raise_interrupted(signum: int, frame: FrameType | None) -> None:
     # One shot: a second Ctrl-C while the first unwinds falls back to Python's default
     # instead of interrupting the clean-up of temporary files.
     signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT else signal.SIG_DFL)
+    _app.SIGNALLED.append(signum)
     raise Interrupted(signum)
 
 
@@ -84,6 +85,7 @@ def main(argv: list[str] | None = None) -> None:
     while "--debug" in args:
         args.remove("--debug")
     _app.STATE["debug"] = debug
+    _app.SIGNALLED.clear()
     try:
         with _signals_raise():
             rv = app(args=args, prog_name="pathfollow", standalone_mode=False)
@@ -100,7 +102,13 @@ def main(argv: list[str] | None = None) -> None:
             os._exit(code)
         raise SystemExit(code) from None
     except BaseException as exc:
-        raise SystemExit(_app.report(exc, debug)) from None
+        code = _app.report(exc, debug)
+        if _app.SIGNALLED and argv is None:
+            # As for Interrupted above: a compiled call may still run in its thread.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        raise SystemExit(code) from None
     # Without standalone mode typer *returns* the code of an Exit (130 for a
     # KeyboardInterrupt it caught) instead of raising it; commands themselves return None.
     code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0

@@ -46,6 +46,10 @@ def interrupted_message(signum: int, exc: Interrupted | None = None) -> str:
     )
 
 
+#: Signals the command's handler turned into :class:`Interrupted` (cli/__init__.py).
+SIGNALLED: list[int] = []
+
+
 def report(exc: BaseException, debug: bool) -> int:
     """Print ``exc`` as one line on stderr and return the exit code it maps to."""
     if debug:
@@ -56,6 +60,12 @@ def report(exc: BaseException, debug: bool) -> int:
     if isinstance(exc, KeyboardInterrupt):
         print(interrupted_message(signal.SIGINT), file=sys.stderr)
         return 128 + signal.SIGINT
+    if SIGNALLED and not isinstance(exc, typer.Exit):
+        # The signal arrived inside an import of an extension module, which turns any
+        # exception raised there into its own (``ImportError: initialization failed``):
+        # it is still the interruption, not an internal error.
+        print(interrupted_message(SIGNALLED[0]), file=sys.stderr)
+        return 128 + SIGNALLED[0]
     if isinstance(exc, typer.Exit):
         return int(exc.exit_code)
     if type(exc).__name__ == "NoArgsIsHelpError":
