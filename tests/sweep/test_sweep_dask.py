@@ -19,6 +19,7 @@ import time
 import distributed
 import pyarrow  # noqa: F401
 import pytest
+from tests.sweep.test_sweep_inline import SMALL
 
 from pathfollow.sweep import sweep_from_mapping
 from pathfollow.sweep.execution import run_sweep
@@ -26,16 +27,6 @@ from pathfollow.sweep.results import read_rows
 
 pytestmark = pytest.mark.slow
 
-SMALL = {
-    "name": "small",
-    "base": "paper-k4",
-    "chunk": 2,
-    "overrides": {"simulation": {"t_end": 1.0, "output_rate": 200.0}},
-    "axes": {
-        "controller.Kk": {"values": [30.0, 60.0]},
-        "controller.Kd": {"values": [300.0, 600.0]},
-    },
-}
 NUMBERS = ("max_path_error", "final_path_error", "max_abs_control.tau_R", "min_lambda_Q",
            "max_abs_control.f_2", "solver_steps")  # fmt: skip
 

@@ -6,6 +6,9 @@ from __future__ import annotations
 import zipfile
 
 import numpy as np
+
+# The sweep extra, which make test installs: missing, it is an error, not a skip.
+import pyarrow.parquet as pq
 import pytest
 
 from pathfollow.errors import InputError
@@ -15,8 +18,6 @@ from pathfollow.sweep import sweep_from_mapping
 from pathfollow.sweep.execution import run_sweep
 from pathfollow.sweep.results import read_rows
 
-# The sweep extra (pip install 'pathfollow[sweep]').
-pq = pytest.importorskip("pyarrow.parquet")
 pytestmark = pytest.mark.slow
 
 #: 1 s of paper-k4 saved at 200 Hz: cheap, and one compiled batch of 2 serves every test.
