@@ -54,6 +54,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, ClassVar
 
+# Siblings of this script (run as benchmarks/run.py, so its folder is on sys.path).
+import regression
+import whole_process
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 RESULTS = HERE / "results.json"
@@ -77,7 +81,15 @@ NAMES: tuple[str, ...] = (
     "batch_256",
     "sweep_gains",
     "sweep_gains_speedup",
+    "paper_k4_solve_regression",
+    "cli_paper_k4_cold",
+    "cli_paper_k4_cached",
+    "cli_new_structure_cold",
+    "make_demo",
+    "make_test",
 )
+#: Minutes of both cores each: measured only when named (--only); the table shows the last.
+ON_REQUEST = ("make_demo", "make_test")
 #: name -> (target, unit, how the target reads).
 TARGETS: dict[str, tuple[float | None, str, str]] = {
     "paper_k4_warm": (1.0, "s", "<= 1 s"),
@@ -91,7 +103,8 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     "digital_per_sample": (15.0, "us", "<= 15 us (56 us before issue 16)"),
     "paper_k4_cold": (10.0, "s", "<= 10 s"),
     "paper_k4_cold_cached": (3.0, "s", "<= 3 s"),
-    "step_api": (20.0, "us", "<= 20 us"),
+    # Issue 18: median <= 15 us and p99 <= 40 us (issue 5 asked <= 20 us).
+    "step_api": (15.0, "us", "<= 15 us, p99 <= 40 us"),
     "geometry_1e6": (None, "s", "<= scipy BSpline nu=0..3"),
     "batch_256": (60.0, "s", "<= 60 s for 256 x 40 s"),
     # Issue 12: a URDF robot (n_z = 10) through the same loop.
@@ -101,7 +114,16 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     # and its speed-up over one worker (a floor, not a ceiling: see bench_sweep).
     "sweep_gains": (60.0, "s", "<= 60 s for 256 x 40 s, 2 workers"),
     "sweep_gains_speedup": (1.7, "x", ">= 1.7x (1 worker / 2 workers)"),
+    # Issue 18: whole processes as a user starts them (benchmarks/whole_process.py).
+    "cli_paper_k4_cold": (10.0, "s", "<= 10 s, first run ever"),
+    "cli_paper_k4_cached": (3.0, "s", "<= 3 s, cache filled"),
+    "cli_new_structure_cold": (10.0, "s", "<= 10 s, first run of a new structure"),
+    "make_demo": (120.0, "s", "<= 2 min after install"),
+    "make_test": (480.0, "s", "<= 8 min in a fresh clone, install included"),
+    # The regression check (benchmarks/regression.py): fails make bench above 2x.
+    "paper_k4_solve_regression": (2.0, "x", "<= 2x the recorded warm solve median"),
 }
+STEP_P99_TARGET_US = 40.0
 ACCURACY_AFTER_APPROACH = 1e-6  # m, issue 5: accuracy unchanged
 PAPER_T_END = 40.0
 QUICK_T_END = 2.0
@@ -784,7 +806,8 @@ def bench_step_api(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
         f"{res['backward_difference_step_us']:.1f} us; "
         f"torques equal controller.torques and control().u to {diff:.1e} (relative){note_async}"
     )  # fmt: skip
-    entry = _entry("step_api", [], notes, details, extra_ok=diff <= 1e-10, stats=st)
+    ok = diff <= 1e-10 and st["p99"] <= STEP_P99_TARGET_US
+    entry = _entry("step_api", [], notes, details, extra_ok=ok, stats=st)
     return {"step_api": entry}
 
 
@@ -866,7 +889,7 @@ def _paper_entries(
             out["paper_k4_cold_cached"] = _entry(
                 "paper_k4_cold_cached", [cached["cold_s"]], notes, cached, extra_ok=accurate
             )
-    if "paper_k4_warm" in wanted:
+    if {"paper_k4_warm", "paper_k4_solve_regression"} & wanted:
         samples = [x for r in runs for x in r["warm_s"]]
         solve = [x for r in runs for x in r["warm_solve_s"]]
         if not samples:
@@ -1357,13 +1380,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="each once, short horizons")
     parser.add_argument("--only", default="", help=f"comma-separated subset of {', '.join(NAMES)}")
     parser.add_argument(
-        "--budget", type=float, default=285.0,
-        help="overall wall-clock budget in s (default 285; 0 = unlimited)",
+        "--budget", type=float, default=600.0,
+        help="overall wall-clock budget in s (default 600; 0 = unlimited)",
     )  # fmt: skip
     parser.add_argument("--out", type=Path, default=RESULTS, help="results file (JSON)")
     parser.add_argument(
         "--write-readme-table", action="store_true",
         help="only regenerate the results section of benchmarks/README.md from --out",
+    )  # fmt: skip
+    parser.add_argument(
+        "--record-baseline", action="store_true",
+        help="store this run's warm paper-k4 solve median as the regression baseline for this CPU",
     )  # fmt: skip
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--args", default="{}", help=argparse.SUPPRESS)
@@ -1381,7 +1408,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"regenerated the results section of {README}")
         return 0
 
-    wanted = [n.strip() for n in ns.only.split(",") if n.strip()] or list(NAMES)
+    default = [n for n in NAMES if n not in ON_REQUEST]
+    wanted = [n.strip() for n in ns.only.split(",") if n.strip()] or default
     unknown = [n for n in wanted if n not in NAMES]
     if unknown:
         parser.error(f"unknown benchmark(s) {', '.join(unknown)}; choose from {', '.join(NAMES)}")
@@ -1420,6 +1448,11 @@ def main(argv: list[str] | None = None) -> int:
                 got = bench_sweep(budget, ns.quick)
             elif job == "step_api":
                 got = bench_step_api(budget, ns.quick)
+            elif job == "cli":
+                got = whole_process.bench_cli(_entry, lambda: budget.slice(0.3, 120), ns.quick)
+                got = {k: v for k, v in got.items() if k in wanted}
+            elif job in ON_REQUEST:
+                got = whole_process.bench_make(job.removeprefix("make_"), _entry, job)
             else:
                 got = bench_geometry(budget, ns.quick)
         except Exception as exc:  # a crashed benchmark must not lose the others' numbers
@@ -1427,9 +1460,16 @@ def main(argv: list[str] | None = None) -> int:
             names = [n for n in wanted if n.startswith("paper_k4")] if job == "paper" else [job]
             if job == "sweep_gains":
                 names = ["sweep_gains", "sweep_gains_speedup"]
+            if job == "cli":
+                names = [n for n in wanted if n.startswith("cli_")]
             got = {n: _entry(n, [], f"crashed: {exc!r}", {}, status="error") for n in names}
         entries.update(got)
     machine["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    solve = _warm_solve_median(entries)
+    regressed = False
+    if "paper_k4_solve_regression" in wanted:
+        got, regressed = _regression_entry(solve, machine, ns.quick)
+        entries.update(got)
     kept = previous.get("benchmarks", {})
     results = {
         "schema": 1,
@@ -1445,7 +1485,34 @@ def main(argv: list[str] | None = None) -> int:
     write_json_atomic(ns.out, results)
     print_table(results, [n for n in NAMES if n in results["benchmarks"]])
     print(f"wrote {ns.out} in {results['wall_s']} s")
+    if ns.record_baseline:
+        if solve is None or ns.quick:
+            print("--record-baseline: needs a full (not --quick) paper_k4_warm in this run")
+            return 1
+        print(regression.record(solve, machine))
+    if regressed:
+        print(entries["paper_k4_solve_regression"]["notes"], file=sys.stderr)
+        return 1
     return 1 if crashed else 0
+
+
+def _warm_solve_median(entries: dict[str, dict[str, Any]]) -> float | None:
+    """This run's warm paper-k4 solve median (s), from a full 40 s paper_k4_warm."""
+    e = entries.get("paper_k4_warm")
+    solves = (e or {}).get("details", {}).get("warm_solve_s") or []
+    return _stats(solves)["median"] if solves else None
+
+
+def _regression_entry(
+    solve: float | None, machine: dict[str, Any], quick: bool
+) -> tuple[dict[str, dict[str, Any]], bool]:
+    name = "paper_k4_solve_regression"
+    if quick:
+        why = "not checked under --quick (a 2 s run is not the recorded 40 s solve)"
+        return {name: _entry(name, [], why, {}, status="skipped")}, False
+    ratio, message, failed = regression.check(solve, machine)
+    status = "ok" if ratio is not None else "no baseline"
+    return {name: _entry(name, [] if ratio is None else [ratio], message, {}, status)}, failed
 
 
 def _full_run(paper: dict[str, Any] | None, previous: dict[str, Any]) -> dict[str, Any] | None:
@@ -1464,8 +1531,11 @@ def _full_run(paper: dict[str, Any] | None, previous: dict[str, Any]) -> dict[st
 def _plan(wanted: list[str]) -> list[str]:
     """The order to run: the quick ones first, the paper processes, the batch last."""
     plan = [n for n in ("step_api", "geometry_1e6", "digital_per_sample") if n in wanted]
-    if {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm"} & set(wanted):
+    paper = {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm", "paper_k4_solve_regression"}
+    if paper & set(wanted):
         plan.append("paper")
+    if any(n.startswith("cli_") for n in wanted):
+        plan.append("cli")
     if "paper_k4_mismatch_warm" in wanted:
         plan.append("mismatch")
     if "paper_k4_limits_warm" in wanted:
@@ -1477,7 +1547,7 @@ def _plan(wanted: list[str]) -> list[str]:
         plan.append("batch_256")
     if {"sweep_gains", "sweep_gains_speedup"} & set(wanted):
         plan.append("sweep_gains")
-    return plan
+    return plan + [n for n in ON_REQUEST if n in wanted]
 
 
 if __name__ == "__main__":

@@ -141,6 +141,8 @@ def _robustness_row(case: robustness.Case, t_end: float) -> dict[str, Any]:
 @pytest.fixture
 def no_simulations(monkeypatch: pytest.MonkeyPatch) -> None:
     """The report's and the studies' simulations replaced by synthetic results."""
+    # In this process: a second process would not see the replacements.
+    monkeypatch.setenv("PATHFOLLOW_SIDE_PROCESS", "0")
     monkeypatch.setattr(robustness, "run_case", _robustness_row)
     monkeypatch.setattr(torque_study, "run_case", _torque_case)
     monkeypatch.setattr(runner, "run_scenario", _fake_run_scenario)

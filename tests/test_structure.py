@@ -220,8 +220,9 @@ def _probe(env: dict[str, str]) -> dict[str, dict]:
     [
         {},
         {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "EQX_ON_ERROR": "raise"},
+        {"XLA_FLAGS": "--xla_cpu_use_fusion_emitters=true"},
     ],
-    ids=["bare", "host-settings"],
+    ids=["bare", "host-settings", "host-flag-value"],
 )
 def test_import_leaves_jax_alone(host: dict[str, str]) -> None:
     env = {
@@ -237,6 +238,10 @@ def test_import_leaves_jax_alone(host: dict[str, str]) -> None:
     assert configured["x64"] is True
     assert configured["platforms"] == "cpu"
     assert "--xla_cpu_multi_thread_eigen=false" in configured["xla_flags"].split()
+    # A flag the host set keeps the host's value.
+    emitters = "true" if "fusion_emitters=true" in host.get("XLA_FLAGS", "") else "false"
+    assert f"--xla_cpu_use_fusion_emitters={emitters}" in configured["xla_flags"].split()
+    assert configured["xla_flags"].count("xla_cpu_use_fusion_emitters") == 1
     # The host's own settings survive configure() too.
     assert host.get("XLA_FLAGS", "") in configured["xla_flags"]
     assert configured["eqx_on_error"] == host.get("EQX_ON_ERROR", "nan")

@@ -15,11 +15,18 @@ from pathlib import Path
 
 from pathfollow.errors import InputError, PathfollowError
 
-# XLA:CPU's multi-threaded Eigen pool can wedge when a large vmapped computation is
-# materialised (every worker parked in WaitForWork, the caller blocked for ever; seen here
-# on jaxlib 0.10.2 in the trajectory evaluation, and reported upstream by others). XLA
-# reads the flag when the CPU backend starts, i.e. at the first computation.
-_XLA_FLAG = "--xla_cpu_multi_thread_eigen=false"
+# XLA reads its flags when the CPU backend starts, i.e. at the first computation.
+_XLA_FLAGS = (
+    # XLA:CPU's multi-threaded Eigen pool can wedge when a large vmapped computation is
+    # materialised (every worker parked in WaitForWork, the caller blocked for ever; seen
+    # here on jaxlib 0.10.2 in the trajectory evaluation, and reported upstream by others).
+    "--xla_cpu_multi_thread_eigen=false",
+    # The closed loop is hundreds of tiny fused kernels per evaluation; jaxlib 0.10's new
+    # fusion emitters make each of them costlier: with the classic emitter the law
+    # evaluates 2.5x faster and the paper-k4 solve takes 40 % less time, the results
+    # agreeing to rounding (benchmarks/README.md, "XLA:CPU fusion emitters").
+    "--xla_cpu_use_fusion_emitters=false",
+)
 _ON_ERROR_VALUES = ("raise", "nan", "off", "breakpoint")
 
 
@@ -35,7 +42,9 @@ def configure(
 
     Turns on float64 (the controller's errors live near 1e-10; in float32 they would be
     rounding noise), keeps XLA:CPU off its multi-threaded Eigen pool (which can hang in
-    large vmapped evaluations), and by default selects synchronous dispatch on the CPU
+    large vmapped evaluations) and on its classic fusion emitter (2.5x faster on the
+    closed loop's many tiny kernels; an ``XLA_FLAGS`` value of the host's own for either
+    flag is kept), and by default selects synchronous dispatch on the CPU
     and the CPU platform only. Calling it again with the same arguments changes nothing.
 
     Parameters
@@ -94,10 +103,12 @@ def configure(
     started = _backend_started()
     late: list[str] = []
 
-    flags = os.environ.get("XLA_FLAGS", "")
-    if _XLA_FLAG not in flags.split():
-        os.environ["XLA_FLAGS"] = f"{flags} {_XLA_FLAG}".strip()
-        late.append(f"XLA_FLAGS {_XLA_FLAG}")
+    for flag in _XLA_FLAGS:
+        flags = os.environ.get("XLA_FLAGS", "")
+        # A value the user set for the same flag is theirs to keep.
+        if not any(f.split("=")[0] == flag.split("=")[0] for f in flags.split()):
+            os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
+            late.append(f"XLA_FLAGS {flag}")
 
     effective = on_error or os.environ.get("EQX_ON_ERROR") or "nan"
     os.environ["EQX_ON_ERROR"] = effective
@@ -235,8 +246,20 @@ def use_one_core(index: int | None = None) -> bool:
         return False
     cpus = os.sched_getaffinity(0)
     core = sorted(cpus)[index % len(cpus)] if index is not None else _current_cpu(cpus)
+    _CORES_BEFORE.setdefault("cores", frozenset(cpus))
     os.sched_setaffinity(0, {core})
     return True
+
+
+_CORES_BEFORE: dict[str, frozenset[int]] = {}
+
+
+def allowed_cores() -> frozenset[int]:
+    """The cores this process may run on, as before :func:`use_one_core` confined it (so a
+    helper process can take the others)."""
+    if not hasattr(os, "sched_getaffinity"):
+        return frozenset({0})
+    return _CORES_BEFORE.get("cores") or frozenset(os.sched_getaffinity(0))
 
 
 def _can_confine() -> bool:

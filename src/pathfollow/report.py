@@ -19,6 +19,7 @@ import numpy as np
 from rich.console import Console
 
 from pathfollow import __version__
+from pathfollow.side_process import SideProcess
 from pathfollow.sim.io import write_text_atomic
 
 if TYPE_CHECKING:
@@ -181,26 +182,41 @@ def write_paper_report(
     orders_figure(out / ORDERS_FIGURE)
     summaries: dict[str, dict[str, Any]] = {}
     cases = list(PAPER_CASES)
-    for i, name in enumerate(cases, 1):
-        say(f"{i}/{len(cases)}: {name}")
-        run = run_scenario(name, out / name, figures=True, animation=animation, stage=stage)
-        summaries[name] = run.result.summary
-    study = None
-    if "paper-k3-offset" in builtin_names():
-        from pathfollow.study import knot_spike_study
+    spikes = "paper-k3-offset" in builtin_names()
+    quiet = console or Console(quiet=True)
 
-        say("knot-spike study")
-        study = knot_spike_study(out / STUDY_FOLDER, console=console or Console(quiet=True))
-    from pathfollow.robustness import robustness_study
+    def robustness() -> dict[str, Any]:
+        say("robustness study")
+        return _robustness_study(out / ROBUSTNESS_FOLDER, quiet)
 
-    say("robustness study")
-    robust = robustness_study(out / ROBUSTNESS_FOLDER, console=console or Console(quiet=True))
-    from pathfollow.torque_study import torque_study
+    def torques() -> dict[str, Any]:
+        from pathfollow.torque_study import torque_study
 
-    say("torque study")
-    torques = torque_study(
-        out / TORQUE_FOLDER, console=console or Console(quiet=True), published=out / "paper-k4"
-    )
+        say("torque study")
+        return torque_study(out / TORQUE_FOLDER, console=quiet, published=out / "paper-k4")
+
+    with SideProcess() as side:
+        # The knot-spike study (the longest stage) needs nothing of the rest: with a
+        # second core it runs beside them, its progress not shown from there; else after
+        # the cases, in the order of the report.
+        pending = None
+        if spikes:
+            pending = side.submit(
+                _knot_spike_study, out / STUDY_FOLDER, None if side.parallel else quiet
+            )
+            if side.parallel:
+                say("knot-spike study: in a second process")
+        for i, name in enumerate(cases, 1):
+            say(f"{i}/{len(cases)}: {name}")
+            run = run_scenario(name, out / name, figures=True, animation=animation, stage=stage)
+            summaries[name] = run.result.summary
+        if side.parallel:
+            robust, torque_result = robustness(), torques()
+        if pending is not None:
+            say(f"knot-spike study{': waiting for the second process' if side.parallel else ''}")
+        study = pending.get() if pending is not None else None
+        if not side.parallel:
+            robust, torque_result = robustness(), torques()
     render_paper_report(
         out,
         summaries,
@@ -208,9 +224,21 @@ def write_paper_report(
         animation,
         time.perf_counter() - t0,
         robustness=robust,
-        torques=torques,
+        torques=torque_result,
     )
     return summaries
+
+
+def _knot_spike_study(out: Path, console: Console | None) -> dict[str, Any]:
+    from pathfollow.study import knot_spike_study
+
+    return knot_spike_study(out, console=console or Console(quiet=True))
+
+
+def _robustness_study(out: Path, console: Console | None) -> dict[str, Any]:
+    from pathfollow.robustness import robustness_study
+
+    return robustness_study(out, console=console or Console(quiet=True))
 
 
 def render_paper_report(

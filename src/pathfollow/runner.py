@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -31,6 +30,7 @@ from pathfollow.control.references import Reference
 from pathfollow.errors import InputError, Interrupted, NumericalError, PathfollowError
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import make_framed_path
+from pathfollow.persistent_jit import persistent_jit
 from pathfollow.robot import MobileManipulator, end_effector
 from pathfollow.robot.params import traced
 from pathfollow.robot.payload import with_payload
@@ -199,7 +199,7 @@ def _approach_jumps(rs) -> tuple[float, ...]:
     return (float(rs.approach.duration),) if rs.approach.kind == "quintic" else ()
 
 
-@eqx.filter_jit
+@persistent_jit
 def _start_terms(framed, model, u0, q0):
     u = jnp.asarray(u0, dtype=float)
     return (

@@ -13,7 +13,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import diffrax
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -21,6 +20,7 @@ import numpy as np
 from pathfollow._jax import require_x64
 from pathfollow.control.controller import PathFollowingController
 from pathfollow.errors import Interrupted
+from pathfollow.persistent_jit import persistent_jit
 from pathfollow.sim.disturbances import ForceSchedule
 from pathfollow.sim.fields import (
     ClosedLoop,
@@ -163,22 +163,22 @@ def _segment_impl(
     return ys, x_next, code, sol.stats
 
 
-_solve_segment = eqx.filter_jit(_segment_impl)
+_solve_segment = persistent_jit(_segment_impl)
 
 
-@eqx.filter_jit
+@persistent_jit
 def _solve_segment_batch(loops: ClosedLoop, x0s, t0, t1, ts, forces, settings):
     return jax.vmap(lambda lp, x, f: _segment_impl(lp, x, t0, t1, ts, f, settings))(
         loops, x0s, forces
     )
 
 
-@eqx.filter_jit
+@persistent_jit
 def _to_error(controller: PathFollowingController, y0: jax.Array) -> jax.Array:
     return error_coordinates(controller, jnp.asarray(0.0), y0)
 
 
-@eqx.filter_jit
+@persistent_jit
 def _to_error_batch(controllers: PathFollowingController, y0s: jax.Array) -> jax.Array:
     return jax.vmap(lambda c, y: error_coordinates(c, jnp.asarray(0.0), y))(controllers, y0s)
 

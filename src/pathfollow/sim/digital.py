@@ -21,6 +21,7 @@ from pathfollow._jax import require_x64
 from pathfollow.control.controller import PathFollowingController
 from pathfollow.control.laws import backward_difference
 from pathfollow.errors import Interrupted
+from pathfollow.persistent_jit import persistent_jit
 from pathfollow.sim.disturbances import ForceSchedule, SensorNoise
 from pathfollow.sim.fields import acceptable
 from pathfollow.sim.interruptible import call
@@ -62,7 +63,7 @@ def _chunk_outputs(per_out: int, n_sub: int) -> int:
     return size
 
 
-@eqx.filter_jit
+@persistent_jit
 def _solve_chunk(
     loop: DigitalLoop,
     carry: tuple,

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.control.controller import PathFollowingController
+from pathfollow.persistent_jit import persistent_jit
 from pathfollow.robot import G_f
 from pathfollow.robot.reduction import (
     reduced_coriolis_product,
@@ -95,7 +95,7 @@ def lyapunov_terms_plant(
     return vdot, -e_z @ (controller.gains.Kd * e_z), floor
 
 
-@eqx.filter_jit
+@persistent_jit
 def _evaluate(loop: ClosedLoop, forces: ForceSchedule, ts: jax.Array, ys: jax.Array, taus, zrds):
     controller = loop.controller
     general = not loop.matched or loop.forced or loop.limited or loop.governed

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pathfollow.persistent_jit import persistent_jit
 from pathfollow.robot import G_f
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.robot.reduction import forward_dynamics
@@ -108,7 +109,7 @@ def same_model(a: MobileManipulator, b: MobileManipulator) -> bool:
     )
 
 
-@eqx.filter_jit
+@persistent_jit
 def _kinematic_terms(model: MobileManipulator, qs: jax.Array):
     return jax.vmap(lambda q: (G_f(model, q), model.guidance_point(q)))(qs)
 
