@@ -130,7 +130,10 @@ def bench_make(target: str, entry: Callable[..., dict], name: str) -> dict[str, 
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        tail = (proc.stdout + proc.stderr).strip().splitlines()[-2:]
+        lines = (proc.stdout + proc.stderr).strip().splitlines()
+        if proc.returncode != 0:
+            print("\n".join(lines[-40:]), file=sys.stderr)
+        tail = lines[-2:]
         note = f"{what}, empty compilation cache; exit {proc.returncode}; {' | '.join(tail)}"
         ok = proc.returncode == 0
         return {name: entry(name, [wall] if ok else [], note, {},
