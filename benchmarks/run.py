@@ -1,8 +1,9 @@
-"""pathfollow benchmarks (``make bench``): issue 5's targets, timed and recorded.
+"""pathfollow benchmarks (``make bench``): the performance targets, timed and recorded.
 
 Each benchmark prints a table row and lands in ``benchmarks/results.json`` (written
-atomically) with the machine it ran on. Nothing here fails on time: a missed target is
-``"met": "no"``; the exit status is 1 only when a benchmark crashed.
+atomically) with the machine it ran on. A missed target is ``"met": "no"``, not a
+failure; the exit status is 1 when a benchmark crashed or the regression check failed
+(``benchmarks/regression.py``: the warm paper-k4 solve over 2x its recorded median).
 
 Benchmarks (``--only NAME[,NAME...]``):
 
@@ -27,6 +28,12 @@ Benchmarks (``--only NAME[,NAME...]``):
 ``sweep_gains``, ``sweep_gains_speedup``
     ``pathfollow sweep gains`` (256 paper-k4 variants x 40 s) end to end in a fresh
     process, with 2 workers and with 1; the speed-up is the ratio.
+``paper_k4_solve_regression``
+    The warm paper-k4 solve against its recorded median (``--record-baseline``).
+``cli_paper_k4_cold``, ``cli_paper_k4_cached``, ``cli_new_structure_cold``
+    ``pathfollow run`` as whole processes (``benchmarks/whole_process.py``).
+``make_demo``, ``make_test``
+    Minutes each: run only when named in ``--only``.
 
 The heavy benchmarks run in subprocesses (``--worker``) with a timeout taken from the
 overall ``--budget`` so that ``make bench`` ends in under five minutes whatever the machine;

@@ -130,10 +130,11 @@ def bench_make(target: str, entry: Callable[..., dict], name: str) -> dict[str, 
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        lines = (proc.stdout + proc.stderr).strip().splitlines()
-        if proc.returncode != 0:
-            print("\n".join(lines[-40:]), file=sys.stderr)
-        tail = lines[-2:]
+        # The whole output is kept: a failing test suite must be readable afterwards.
+        log = Path(tempfile.gettempdir()) / f"pathfollow-bench-make-{target}.log"
+        log.write_text(f"{proc.stdout}\n--- stderr ---\n{proc.stderr}", encoding="utf-8")
+        lines = [ln for ln in proc.stdout.strip().splitlines() if ln.strip()]
+        tail = [*lines[-2:], f"output in {log}"]
         note = f"{what}, empty compilation cache; exit {proc.returncode}; {' | '.join(tail)}"
         ok = proc.returncode == 0
         return {name: entry(name, [wall] if ok else [], note, {},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import pathfollow
@@ -10,6 +11,12 @@ import pathfollow
 # worker (see pathfollow._jax.use_one_core); pytest-xdist workers (gw0, gw1, ...) take one
 # core each. Compiled closed loops are reused across test modules and test sessions.
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _worker.startswith("gw") and hasattr(os, "sched_setaffinity"):
+    # The controlling pytest process confined itself (below) before starting the workers,
+    # which inherit its one core: widen first (the kernel keeps the request within the
+    # cores this process may use), so that each worker takes a core of its own.
+    with contextlib.suppress(OSError):
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
 pathfollow.configure(
     one_core=int(_worker[2:]) if _worker.startswith("gw") else True, compilation_cache=True
 )

@@ -44,3 +44,17 @@ def test_errors_reach_the_caller_and_the_switch_keeps_stages_here(monkeypatch):
         assert not side.parallel and calls == []  # deferred until asked for
         job.get()
     assert calls == [1]
+
+
+def test_parallel_test_workers_take_cores_of_their_own():
+    # tests/conftest.py: each pytest-xdist worker confines itself to its own core, not to
+    # the one core of the controlling process it was started from.
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if os.environ.get("PATHFOLLOW_ONE_CORE") == "0":
+        return  # confinement switched off: nothing to check
+    if not worker.startswith("gw") or (os.cpu_count() or 1) < 2:
+        assert len(os.sched_getaffinity(0)) == 1 or CORES == 1
+        return
+    cores = sorted(allowed_cores())
+    assert len(cores) >= 2
+    assert os.sched_getaffinity(0) == {cores[int(worker[2:]) % len(cores)]}
