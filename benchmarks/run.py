@@ -1518,8 +1518,9 @@ def _regression_entry(
         why = "not checked under --quick (a 2 s run is not the recorded 40 s solve)"
         return {name: _entry(name, [], why, {}, status="skipped")}, False
     ratio, message, failed = regression.check(solve, machine)
-    status = "ok" if ratio is not None else "no baseline"
-    return {name: _entry(name, [] if ratio is None else [ratio], message, {}, status)}, failed
+    if ratio is None:  # nothing to compare with: neither met nor missed
+        return {name: {**_entry(name, [], message, {}, "no baseline"), "met": "n/a"}}, False
+    return {name: _entry(name, [ratio], message, {})}, failed
 
 
 def _full_run(paper: dict[str, Any] | None, previous: dict[str, Any]) -> dict[str, Any] | None:
