@@ -2,21 +2,19 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 
 import pathfollow
+from pathfollow._jax import widen_affinity
 
 # As the console command does: float64 on the CPU, and one core so XLA:CPU's pool has one
 # worker (see pathfollow._jax.use_one_core); pytest-xdist workers (gw0, gw1, ...) take one
 # core each. Compiled closed loops are reused across test modules and test sessions.
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
-if _worker.startswith("gw") and hasattr(os, "sched_setaffinity"):
+if _worker.startswith("gw"):
     # The controlling pytest process confined itself (below) before starting the workers,
-    # which inherit its one core: widen first (the kernel keeps the request within the
-    # cores this process may use), so that each worker takes a core of its own.
-    with contextlib.suppress(OSError):
-        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    # which inherit its one core: widen first, so that each worker takes a core of its own.
+    widen_affinity()
 pathfollow.configure(
     one_core=int(_worker[2:]) if _worker.startswith("gw") else True, compilation_cache=True
 )

@@ -8,6 +8,7 @@ command, the test suite and the benchmarks do.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import warnings
@@ -24,7 +25,7 @@ _XLA_FLAGS = (
     # The closed loop is hundreds of tiny fused kernels per evaluation; jaxlib 0.10's new
     # fusion emitters make each of them costlier: with the classic emitter the law
     # evaluates 2.5x faster and the paper-k4 solve takes 40 % less time, the results
-    # agreeing to rounding (benchmarks/README.md, "XLA:CPU fusion emitters").
+    # agreeing to rounding (benchmarks/README.md, section 11).
     "--xla_cpu_use_fusion_emitters=false",
 )
 _ON_ERROR_VALUES = ("raise", "nan", "off", "breakpoint")
@@ -252,6 +253,20 @@ def use_one_core(index: int | None = None) -> bool:
 
 
 _CORES_BEFORE: dict[str, frozenset[int]] = {}
+
+
+def widen_affinity() -> None:
+    """Undo an inherited one-core confinement (before starting worker processes, or in a
+    worker started by a confined process).
+
+    A process confined by :func:`use_one_core` passes its one-core mask to the processes
+    it starts, which would all share that core. The kernel intersects the request with
+    the cores the cgroup allows, so asking for every core gives back what the process may
+    use. ``PATHFOLLOW_ONE_CORE=0`` (no confinement anywhere) leaves the mask alone.
+    """
+    if hasattr(os, "sched_setaffinity") and os.environ.get("PATHFOLLOW_ONE_CORE", "1") != "0":
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, range(os.cpu_count() or 1))
 
 
 def allowed_cores() -> frozenset[int]:

@@ -28,7 +28,6 @@ import functools
 import hashlib
 import os
 import shutil
-import tempfile
 import threading
 from collections.abc import Callable
 from importlib import metadata
@@ -37,6 +36,8 @@ from typing import Any
 
 import equinox as eqx
 import jax
+
+from pathfollow.sim.io import write_with_atomic
 
 #: Libraries whose version changes what a program traces to.
 _TRACING_LIBRARIES = ("jax", "jaxlib", "equinox", "diffrax", "lineax", "optimistix")
@@ -107,18 +108,6 @@ def _key(fn: Callable, static: Any, specs: list[jax.ShapeDtypeStruct]) -> str | 
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
-def _write_atomically(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _load_or_export(
     fn: Callable, static: Any, treedef: Any, specs: list[jax.ShapeDtypeStruct], path: Path
 ) -> Callable | None:
@@ -142,7 +131,7 @@ def _load_or_export(
             return None
         # A read-only or full cache: the program still runs, unstored.
         with contextlib.suppress(OSError):
-            _write_atomically(path, bytes(data))
+            write_with_atomic(path, lambda fh: fh.write(bytes(data)))
     return jax.jit(exported.call)
 
 
@@ -168,17 +157,19 @@ def persistent_jit(fn: Callable) -> Callable:
             memo = (treedef, jax.tree_util.tree_structure(static), tuple(jax.tree.leaves(static)),
                     tuple(specs), directory)  # fmt: skip
             hash(memo)
-        except TypeError:
-            memo = None
-        call = calls.get(memo) if memo is not None else None
-        if call is None and (memo is None or memo not in calls):
+            key = None  # computed only when the program is not in the memo
+        except TypeError:  # unhashable static values: the key (their repr) stands in
             key = _key(fn, static, specs)
+            memo = (key, directory)
+        if memo not in calls:
+            key = key or _key(fn, static, specs)
+            call = None
             if key is not None:
                 name = f"{fn.__name__.strip('_')}-{key}.jaxexport"
                 with _LOCK:
                     call = _load_or_export(fn, static, treedef, specs, directory / name)
-            if memo is not None:
-                calls[memo] = call
+            calls[memo] = call
+        call = calls[memo]
         if call is None:
             return fallback(*args)
         return call(*arrays)

@@ -186,8 +186,10 @@ def write_paper_report(
     quiet = console or Console(quiet=True)
 
     def robustness() -> dict[str, Any]:
+        from pathfollow.robustness import robustness_study
+
         say("robustness study")
-        return _robustness_study(out / ROBUSTNESS_FOLDER, quiet)
+        return robustness_study(out / ROBUSTNESS_FOLDER, console=quiet)
 
     def torques() -> dict[str, Any]:
         from pathfollow.torque_study import torque_study
@@ -233,12 +235,6 @@ def _knot_spike_study(out: Path, console: Console | None) -> dict[str, Any]:
     from pathfollow.study import knot_spike_study
 
     return knot_spike_study(out, console=console or Console(quiet=True))
-
-
-def _robustness_study(out: Path, console: Console | None) -> dict[str, Any]:
-    from pathfollow.robustness import robustness_study
-
-    return robustness_study(out, console=console or Console(quiet=True))
 
 
 def render_paper_report(

@@ -29,6 +29,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from pathfollow._jax import widen_affinity
 from pathfollow.errors import InputError, PathfollowError
 from pathfollow.sweep.definition import Sweep, Variant, _canonical
 from pathfollow.sweep.results import (
@@ -347,18 +348,6 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _widen_affinity() -> None:
-    """Undo the console command's one-core confinement before starting worker processes.
-
-    ``pathfollow`` pins its own process to one core; worker processes would inherit that
-    mask and all share the one core. The kernel intersects the request with the cores the
-    cgroup allows, so asking for every core gives back what the process may use.
-    """
-    if hasattr(os, "sched_setaffinity") and os.environ.get("PATHFOLLOW_ONE_CORE", "1") != "0":
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(0, range(os.cpu_count() or 1))
-
-
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int | None) -> Iterator[tuple[Any, str | None]]:
     """A Dask client: of ``scheduler`` (an address or a scheduler file), or of a new
@@ -388,7 +377,7 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[tuple[An
             n = default_workers() if workers is None else workers
             if n < 1:
                 raise InputError("--workers", f"must be >= 1, got {n}")
-            _widen_affinity()
+            widen_affinity()
             cluster = LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
