@@ -36,7 +36,7 @@ Benchmarks (``--only NAME[,NAME...]``):
     Minutes each: run only when named in ``--only``.
 
 The heavy benchmarks run in subprocesses (``--worker``) with a timeout taken from the
-overall ``--budget`` so that ``make bench`` ends in under five minutes whatever the machine;
+overall ``--budget`` so that ``make bench`` ends in about ten minutes whatever the machine;
 a benchmark cut short says so (``status``). ``--budget 0`` removes the limit (for the
 full measurement on a quiet machine). ``--quick`` runs everything once on short horizons.
 ``--write-readme-table`` regenerates the results section of ``benchmarks/README.md``.

@@ -132,7 +132,14 @@ def _load_or_export(
         # A read-only or full cache: the program still runs, unstored.
         with contextlib.suppress(OSError):
             write_with_atomic(path, lambda fh: fh.write(bytes(data)))
-    return jax.jit(exported.call)
+
+    def call(*arrays):
+        return exported.call(*arrays)
+
+    # Named after the function, as filter_jit's program was: XLA's cache entries and
+    # compile logs then say what they hold (jit__segment_impl-..., not jit_call-...).
+    call.__name__ = call.__qualname__ = fn.__name__
+    return jax.jit(call)
 
 
 def persistent_jit(fn: Callable) -> Callable:
