@@ -1,8 +1,10 @@
-"""The robustness study on a short horizon and a subset of its cases; report.md's section.
+"""The robustness study on a short horizon and three of its cases; report.md's section.
 
 The slow tests run real closed loops (paper-k4 over 6.5 s: the approach and half a second
-after it). The last test replaces the runs by synthetic rows and checks what the report
-writes and links.
+after it), one of each kind. The whole study's numbers (error linear in the payload, mass
+errors both ways, noise) are checked where ``pathfollow paper`` produces them
+(:mod:`pathfollow.paper_checks`: the Checks table of report.md). The last test replaces
+the runs by synthetic rows and checks what the report writes and links.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-import numpy as np
 import pytest
 from rich.console import Console
 
@@ -21,17 +22,9 @@ from pathfollow import report, robustness
 from pathfollow.errors import InputError
 
 T_END = 6.5
-LABELS = (
-    "payload 0 kg",
-    "payload 0.5 kg",
-    "payload 1 kg",
-    "masses -50 %",
-    "masses -20 %",
-    "masses +20 %",
-    "masses +50 %",
-    "noise σ_q = 1e-05",
-    "noise σ_q = 0.0001",
-)
+#: One case of each kind of run: the nominal and a loaded mismatched plant (continuous), a
+#: noisy digital controller.
+LABELS = ("payload 0 kg", "payload 1 kg", "noise σ_q = 1e-05")
 
 
 @pytest.fixture(scope="module")
@@ -49,14 +42,17 @@ def _e(row: dict[str, Any]) -> float:
 
 @pytest.mark.slow
 def test_files_are_written_and_agree(study) -> None:
-    out, rows, _ = study
+    out, rows, result = study
     assert list(rows) == list(LABELS)
     data = json.loads((out / "robustness.json").read_text(encoding="utf-8"))
-    assert [r["case"] for r in data["rows"]] == list(LABELS)
+    assert data["rows"] == result["rows"]
     assert data["t_end_s"] == T_END
     md = (out / "robustness.md").read_text(encoding="utf-8")
+    assert md.strip() == result["markdown"].strip()
     assert f"t ∈ [0, {T_END:g}] s" in md  # the horizon is stated
-    assert "| payload 1 kg |" in md and "![robustness](robustness.png)" in md
+    assert "![robustness](robustness.png)" in md
+    for label in LABELS:
+        assert f"| {label} |" in md
     assert (out / "robustness.png").stat().st_size > 20_000
     for r in rows.values():
         assert r["t_end_s"] == pytest.approx(T_END)
@@ -64,37 +60,14 @@ def test_files_are_written_and_agree(study) -> None:
 
 
 @pytest.mark.slow
-def test_zero_payload_reproduces_the_nominal_run_and_error_grows_with_mass(study) -> None:
+def test_each_kind_of_run_measures_what_it_perturbs(study) -> None:
+    """The study's physics over all its cases is checked where it runs (report.md's Checks)."""
     _, rows, _ = study
-    e0, e05, e1 = (_e(rows[f"payload {m} kg"]) for m in ("0", "0.5", "1"))
-    assert e0 <= 1e-6
-    assert e0 < e05 < e1
-    # No integral action: a constant unmodelled load leaves an error linear in the load.
-    assert e05 > 1e-5
-    assert e1 == pytest.approx(2 * e05, rel=0.1)
-
-
-@pytest.mark.slow
-def test_mass_errors_push_the_error_both_ways_and_grow_with_the_error(study) -> None:
-    _, rows, _ = study
-    err = {x: _e(rows[f"masses {x} %"]) for x in ("-50", "-20", "+20", "+50")}
-    assert min(err["-50"], err["+50"]) > max(err["-20"], err["+20"])
-    assert min(err.values()) > 1e-5  # far above the nominal run's error
-    # Too light and too heavy a model: opposite steady errors.
-    lo = np.asarray(rows["masses -50 %"]["final_error_vector"])
-    hi = np.asarray(rows["masses +50 %"]["final_error_vector"])
-    assert float(lo @ hi) < -0.5 * np.linalg.norm(lo) * np.linalg.norm(hi)
-
-
-@pytest.mark.slow
-def test_noise_error_grows_with_sigma(study) -> None:
-    _, rows, _ = study
-    small, large = _e(rows["noise σ_q = 1e-05"]), _e(rows["noise σ_q = 0.0001"])
-    assert 1e-7 < small < large
-    assert large > 3 * small
-    # Noisy measurements, noisy torques: the peaks after the approach grow too.
-    peak = [max(rows[k]["max_abs_control_after_approach"]) for k in LABELS[-2:]]
-    assert peak[0] < peak[1]
+    assert _e(rows["payload 0 kg"]) <= 1e-6  # the nominal run, through the mismatched plant
+    assert _e(rows["payload 1 kg"]) > 1e-5  # no integral action: a steady error
+    noisy = rows["noise σ_q = 1e-05"]
+    assert 1e-7 < _e(noisy) < 1e-2
+    assert noisy["controller"].startswith("digital") and noisy["sample_loop_gain_q0"] < 2
 
 
 def test_bad_horizon_and_unknown_case_are_input_errors(tmp_path: Path) -> None:

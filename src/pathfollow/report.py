@@ -19,6 +19,7 @@ import numpy as np
 from rich.console import Console
 
 from pathfollow import __version__
+from pathfollow.paper_checks import paper_checks, render_checks
 from pathfollow.side_process import SideProcess
 from pathfollow.sim.io import write_text_atomic
 
@@ -290,6 +291,15 @@ def render_paper_report(
         "## Headline numbers beside the paper's claims",
         "",
         *_case_rows(summaries, controls),
+        "",
+        render_checks(
+            paper_checks(
+                summaries,
+                None if study is None else study["rows"],
+                None if robustness is None else robustness["rows"],
+                None if torques is None else torques["rows"],
+            )
+        ),
         "",
         "## What the runs show",
         "",

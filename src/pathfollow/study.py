@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from rich.console import Console
 
+from pathfollow.errors import InputError
 from pathfollow.runner import Setup, prepare
 from pathfollow.scenario import load_scenario
 from pathfollow.sim.continuous import make_loop, simulate_continuous_batch
@@ -153,8 +154,27 @@ def knot_spike_study(
     offsets: tuple[float, ...] = OFFSETS,
     sample_times: tuple[float, ...] = SAMPLE_TIMES,
     digital_offset: float = 0.05,
+    cases: tuple[str, ...] | None = None,
+    kd_scales: tuple[float, ...] = KD_SCALES,
 ) -> dict[str, Any]:
     """Run the study, write ``knot-spikes.json``, ``knot-spikes.md`` and the figure.
+
+    Parameters
+    ----------
+    out
+        The study's folder.
+    console
+        Where the progress goes (default: stderr).
+    offsets
+        Desired offsets ``|d|`` (m) of the continuous runs.
+    sample_times
+        Sample times (s) of the digital runs, at ``digital_offset``.
+    digital_offset
+        ``|d|`` (m) of the digital runs and of the ``K_d`` variants.
+    cases
+        Labels of :data:`CASES` to run (default: all).
+    kd_scales
+        Factors on ``K_d`` of the extra Frenet k=3 runs (the kick against ``K_d``).
 
     Returns
     -------
@@ -165,13 +185,19 @@ def knot_spike_study(
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     t0 = time.perf_counter()
+    labels = [label for label, _ in CASES]
+    unknown = sorted(set(cases or ()) - set(labels))
+    if unknown:
+        raise InputError("cases", f"unknown case(s) {unknown}; the cases are {labels}")
     for label, name in CASES:
+        if cases is not None and label not in cases:
+            continue
         setup, knot_t = _first_knot_setup(name)
         with console.status(f"knot spikes: {label}, continuous, offsets {list(offsets)} m"):
             variants = [(s, 1.0) for s in offsets]
             if label == "Frenet k=3":
                 # The kick of the path error against K_d (same batch: one compilation).
-                variants += [(digital_offset, k) for k in KD_SCALES]
+                variants += [(digital_offset, k) for k in kd_scales]
             rows += _continuous_rows(label, setup, knot_t, variants)
         with console.status(
             f"knot spikes: {label}, digital, Ts = {[f'{t * 1e6:g} µs' for t in sample_times]}"

@@ -1,4 +1,7 @@
-"""The same scenario gives bit-identical results in two separate processes."""
+"""The same scenario gives bit-identical results in two separate processes.
+
+The first process compiles the closed loop, the second runs the program it stored.
+"""
 
 from __future__ import annotations
 

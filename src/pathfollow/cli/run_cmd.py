@@ -254,6 +254,18 @@ def paper_command(
     )
     for name, summary in summaries.items():
         Console().print(summary_table(summary, out / name))
+    from pathfollow.errors import PathfollowError
+    from pathfollow.paper_checks import parse_checks
+
+    checks = parse_checks((out / "report.md").read_text(encoding="utf-8"))
+    failed = [c for c in checks if not c.met]
+    console.print(
+        f"[bold]paper[/] checks: {len(checks) - len(failed)} of {len(checks)} met "
+        f"(report.md, {out / 'report.md'})"
+    )
+    if failed:
+        lines = "; ".join(f"{c.name} = {c.value}, bound {c.bound}" for c in failed)
+        raise PathfollowError(f"{len(failed)} check(s) of the paper's study not met: {lines}")
 
 
 STUDIES = ("knot-spikes", "robustness", "torques")

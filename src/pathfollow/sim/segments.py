@@ -52,6 +52,18 @@ def segment_plan(
     return bounds, [np.flatnonzero(seg == k) for k in range(len(bounds) - 1)]
 
 
+def save_width(n: int) -> int:
+    """Saved samples per segment call: the next power of 4 from 16 (padded with ``t1``).
+
+    The width is a shape of the compiled solve: rounding it up lets runs of other lengths
+    and output rates reuse one compilation (what is saved does not change the steps taken).
+    """
+    width = 16
+    while width < n:
+        width *= 4
+    return width
+
+
 def run_segments(
     solve: Callable,
     x0: jax.Array,
@@ -74,7 +86,7 @@ def run_segments(
     ts = options.output_times()
     edges = sorted({e for f in forces for e in f.edges()})
     bounds, index = segment_plan(options, edges)
-    width = max(1, max(len(i) for i in index))
+    width = save_width(max(len(i) for i in index))
     lead = () if batch is None else (batch,)
     n_y = x0.shape[-1]
     ys = np.full((*lead, ts.size, n_y), np.nan)
