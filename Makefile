@@ -27,8 +27,8 @@ docs: $(STAMP)
 	$(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks examples docs
-	$(BIN)/ruff format --check src tests benchmarks examples docs
+	$(BIN)/ruff check src tests benchmarks examples docs .ci
+	$(BIN)/ruff format --check src tests benchmarks examples docs .ci
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import copy
 import json
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -238,3 +240,16 @@ def test_verify_report_names_missing_files(tmp_path: Path) -> None:
     assert pc.verify_report(tmp_path / "nowhere") == [
         f"{tmp_path / 'nowhere' / 'report.md'}: missing"
     ]
+
+
+def test_the_ci_check_passes_a_good_folder_and_fails_a_broken_one(tmp_path: Path) -> None:
+    script = Path(__file__).resolve().parents[1] / ".ci" / "check_demo.py"
+    out = tmp_path / "paper"
+    _write_folder(out)
+    ok = subprocess.run([sys.executable, script, out], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert "checks met; files and links present" in ok.stdout
+    (out / "paper-k4" / "report.html").unlink()
+    bad = subprocess.run([sys.executable, script, out], capture_output=True, text=True)
+    assert bad.returncode == 1
+    assert "paper-k4" in bad.stderr and "report.html: missing" in bad.stderr

@@ -179,7 +179,7 @@ def test_every_relative_link_of_report_md_exists(tmp_path: Path, no_simulations:
 def test_study_links_are_rebased_onto_its_folder(tmp_path: Path) -> None:
     md = "![knot spikes](knot-spikes.png), [table](sub/t.md), [web](https://example.org/x)"
     path = report.render_paper_report(
-        tmp_path, {"paper-k3": _summary("paper-k3")}, {"markdown": md}, False, 1.0
+        tmp_path, {"paper-k3": _summary("paper-k3")}, {"markdown": md, "rows": []}, False, 1.0
     )
     text = path.read_text(encoding="utf-8")
     folder = report.STUDY_FOLDER

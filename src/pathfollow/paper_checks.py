@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
+from pathfollow.paper_layout import PAPER_CASES, ROBUSTNESS_FOLDER, STUDY_FOLDER, TORQUE_FOLDER
+
 #: The paper's bound on the path error after the approach (m), and the studies' too.
 PATH_ERROR_BOUND_M = 1e-6
 #: The heading of the table in report.md.
@@ -382,7 +384,6 @@ def parse_checks(report_md: str) -> list[Check]:
 
 def folder_checks(folder: Path, cases: Sequence[str]) -> list[Check]:
     """:func:`paper_checks` recomputed from a finished ``pathfollow paper`` folder."""
-    from pathfollow.report import ROBUSTNESS_FOLDER, STUDY_FOLDER, TORQUE_FOLDER
 
     def rows(path: Path) -> list[dict[str, Any]] | None:
         return json.loads(path.read_text(encoding="utf-8"))["rows"] if path.is_file() else None
@@ -414,14 +415,13 @@ def verify_report(folder: Path, cases: Sequence[str] | None = None) -> list[str]
     folder
         The folder ``pathfollow paper --out`` wrote.
     cases
-        The paper's cases expected in it (default :data:`pathfollow.report.PAPER_CASES`).
+        The paper's cases expected in it (default :data:`pathfollow.paper_layout.PAPER_CASES`).
 
     Returns
     -------
     list of str
         One line per problem.
     """
-    from pathfollow.report import PAPER_CASES
 
     cases = tuple(PAPER_CASES if cases is None else cases)
     report = folder / "report.md"

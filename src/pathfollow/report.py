@@ -20,21 +20,18 @@ from rich.console import Console
 
 from pathfollow import __version__
 from pathfollow.paper_checks import paper_checks, render_checks
+from pathfollow.paper_layout import (
+    ORDERS_FIGURE,
+    PAPER_CASES,
+    ROBUSTNESS_FOLDER,
+    STUDY_FOLDER,
+    TORQUE_FOLDER,
+)
 from pathfollow.side_process import SideProcess
 from pathfollow.sim.io import write_text_atomic
 
 if TYPE_CHECKING:
     from pathfollow.runner import StageHook
-
-PAPER_CASES: tuple[str, ...] = ("paper-k3", "paper-k4")
-#: Fig. 3, beside report.md.
-ORDERS_FIGURE = "fig3-bspline-orders.png"
-#: The knot-spike study's folder, beside report.md.
-STUDY_FOLDER = "knot-spikes"
-#: The robustness study's folder, beside report.md.
-ROBUSTNESS_FOLDER = "robustness"
-#: The torque study's folder (redundancy, soft start, limits), beside report.md.
-TORQUE_FOLDER = "torques"
 
 
 def _g(x: Any, fmt: str = ".3g") -> str:
