@@ -160,6 +160,7 @@ def _link_targets(markdown: str) -> list[str]:
     return re.findall(r"\]\(([^)\s]+)\)", markdown)
 
 
+@pytest.mark.slow
 def test_every_relative_link_of_report_md_exists(tmp_path: Path, no_simulations: None) -> None:
     out = tmp_path / "paper"
     summaries = report.write_paper_report(out, animation=False, console=Console(quiet=True))

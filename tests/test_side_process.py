@@ -20,6 +20,7 @@ def fail(message: str) -> None:
     raise ValueError(message)
 
 
+@pytest.mark.slow
 def test_a_stage_runs_in_another_process_on_another_core():
     here = frozenset(os.sched_getaffinity(0))
     with SideProcess() as side:
@@ -34,6 +35,7 @@ def test_a_stage_runs_in_another_process_on_another_core():
         assert pid == os.getpid()
 
 
+@pytest.mark.slow
 def test_errors_reach_the_caller_and_the_switch_keeps_stages_here(monkeypatch):
     with pytest.raises(ValueError, match="from the stage"), SideProcess() as side:
         side.submit(fail, "from the stage").get()

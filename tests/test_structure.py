@@ -215,6 +215,7 @@ def _probe(env: dict[str, str]) -> dict[str, dict]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "host",
     [

@@ -28,6 +28,7 @@ import functools
 import hashlib
 import os
 import shutil
+import sys
 import threading
 from collections.abc import Callable
 from importlib import metadata
@@ -101,11 +102,32 @@ def _key(fn: Callable, static: Any, specs: list[jax.ShapeDtypeStruct]) -> str | 
             f"eqx_on_error={os.environ.get('EQX_ON_ERROR', '')}",
         ]
     )
+    _log_program(fn, text)
     if " at 0x" in text:
         # A function or object keyed by its address: the same value in the next process
         # would get another name, and another with the same address could collide.
         return None
     return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def _log_program(fn: Callable, text: str) -> None:
+    """Append which program a process asked for to ``$PATHFOLLOW_PROGRAM_LOG`` (if set).
+
+    A diagnostic of compilation sharing: one line per program key and asking test or
+    command, and the key's full text beside it (``<log>.keys/<key>``), so that two keys
+    of one function can be compared.
+    """
+    log = os.environ.get("PATHFOLLOW_PROGRAM_LOG")
+    if not log:
+        return
+    key = hashlib.sha256(text.encode()).hexdigest()[:32]
+    who = os.environ.get("PYTEST_CURRENT_TEST", " ".join(sys.argv)).split(" (")[0]
+    keys = Path(f"{log}.keys")
+    with contextlib.suppress(OSError):
+        keys.mkdir(parents=True, exist_ok=True)
+        (keys / key).write_text(text)
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(f"{fn.__name__} {key} {who}\n")
 
 
 def _load_or_export(

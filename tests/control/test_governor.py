@@ -121,6 +121,7 @@ def _governed_out(ctrl, q, u, t, s, e_z):
     return out, z
 
 
+@pytest.mark.slow
 def test_governed_torque_is_eq_27_with_its_own_zdot_ref(governed, limited_run):
     model = governed.model
     for q, u, t, s, e_z in _governed_states(limited_run, 6, seed=1):
@@ -129,6 +130,7 @@ def test_governed_torque_is_eq_27_with_its_own_zdot_ref(governed, limited_run):
         np.testing.assert_allclose(out.u, full, rtol=1e-10, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_governed_exact_zdot_ref_matches_central_differences(governed, limited_run):
     h = 1e-6
 
@@ -163,6 +165,7 @@ def test_governed_exact_zdot_ref_matches_central_differences(governed, limited_r
     assert "held at the margin" in regimes, regimes
 
 
+@pytest.mark.slow
 def test_lyapunov_identity_holds_with_the_governor_acting(governed, limited_run):
     """Vdot = -e_z^T K_d e_z (eq. 31) when nothing saturates, sdot != 0 included."""
     rates = []
@@ -223,6 +226,7 @@ def test_governed_run_stays_within_the_limits_and_slows_down(limited_run):
     assert traj["path_param"][-1] < ref.time_to_advance(0.0) + 4.0 - 1.0 - 1e-3
 
 
+@pytest.mark.slow
 def test_saturating_plant_moves_under_the_saturated_torques():
     """Limits without a governor: the inputs saturate, and the saved motion is the forward
     dynamics under the delivered (clipped) torques, not the demanded ones."""
@@ -303,6 +307,7 @@ def test_urdf_limits_come_from_the_urdf():
     )
 
 
+@pytest.mark.slow
 def test_digital_loop_applies_the_saturated_torque():
     """The compiled digital loop clips what it holds: the paper's 3 195 N m start is cut to
     the limit."""

@@ -98,6 +98,7 @@ def test_zdot_ref_exact_matches_central_difference(controller):
         np.testing.assert_allclose(zrd, fd, rtol=1e-5, atol=1e-5 * float(jnp.max(jnp.abs(zrd))))
 
 
+@pytest.mark.slow
 def test_fast_vector_field_equals_literal_one(controller):
     """Eq. 29 in physical form equals law (eq. 27) + plant (eq. 14), all matrices formed."""
     fast_fn = _jit(matched_physical_rhs)
@@ -109,6 +110,7 @@ def test_fast_vector_field_equals_literal_one(controller):
         np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-9 * float(jnp.max(jnp.abs(ref))))
 
 
+@pytest.mark.slow
 def test_dynamic_law_tracks_with_lyapunov_identity(controller):
     """Vdot = -e_z^T K_d e_z (eq. 31) at arbitrary states, from the plant's equation of motion."""
     from pathfollow.sim.outputs import lyapunov_terms
@@ -124,6 +126,7 @@ def test_dynamic_law_tracks_with_lyapunov_identity(controller):
         np.testing.assert_allclose(vdot, target, rtol=1e-8)
 
 
+@pytest.mark.slow
 def test_fast_torques_equal_the_full_law(controller):
     """torques() (products, no C_K*) equals eq. 27 with every matrix formed."""
 

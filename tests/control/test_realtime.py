@@ -72,6 +72,7 @@ def _close(a, b, tol=1e-10):
     return np.max(np.abs(a - b)) <= tol * max(1.0, float(np.max(np.abs(b))))
 
 
+@pytest.mark.slow
 def test_exact_step_equals_the_controller(controller, exact, states):
     q, z, u, t = states
     lean, full, zr, zrd = (np.asarray(a) for a in _reference(controller, q, z, u, t, None))
@@ -97,6 +98,7 @@ def test_returned_torques_are_a_fresh_writable_array(exact, states):
     assert np.any(b != 0.0)
 
 
+@pytest.mark.slow
 def test_backward_difference_follows_the_digital_formula(controller, backward, states):
     """First sample: zdot_ref = 0; then (z_ref(t_k) - z_ref(t_{k-1})) / Ts; reset forgets."""
     q, z, u, t = states
@@ -118,6 +120,7 @@ def test_backward_difference_follows_the_digital_formula(controller, backward, s
     assert np.array_equal(backward.zdot_ref, np.zeros(5))
 
 
+@pytest.mark.slow
 def test_compiler_options_reach_xla_and_keep_the_torques(controller, exact, states):
     q, z, u, t = states
     tuned = RealTimeController(controller, compiler_options={"xla_cpu_use_fusion_emitters": False})

@@ -125,14 +125,17 @@ def _check_zdot_ref(controller):
         np.testing.assert_allclose(zrd, fd, rtol=1e-5, atol=1e-5 * float(jnp.max(jnp.abs(zrd))))
 
 
+@pytest.mark.slow
 def test_exact_zdot_ref_matches_central_differences_with_every_term(controller):
     _check_zdot_ref(controller)
 
 
+@pytest.mark.slow
 def test_exact_zdot_ref_with_joint_limits_on_a_urdf_robot():
     _check_zdot_ref(_ur5_with_limits())
 
 
+@pytest.mark.slow
 def test_unit_weights_and_no_objective_give_the_papers_law():
     plain = prepare(load_scenario("paper-k4")).controller
     neutral = prepare(_scenario("paper-k4", weights=[1.0] * 5, nullspace={"gain": 0.0})).controller
@@ -162,6 +165,7 @@ def test_manipulability_vanishes_at_the_stretched_pose():
     assert float(arm_manipulability(model, bent)) > 1e-3
 
 
+@pytest.mark.slow
 def test_soft_start_rests_at_zero_and_reaches_the_rate():
     ctrl = prepare(load_scenario("paper-k4-soft")).controller
     ref = ctrl.reference

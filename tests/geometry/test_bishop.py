@@ -198,6 +198,7 @@ def test_matches_an_independent_ode_solution(framed):
     assert err < 1e-11, err  # measured ~5e-15 (angle) and ~2e-14 (ODE)
 
 
+@pytest.mark.slow
 def test_continuous_at_the_knots_of_a_c2_path_where_frenet_jumps():
     path = paper_path(3)
     knots, _ = path.interior_knots

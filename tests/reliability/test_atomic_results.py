@@ -143,6 +143,7 @@ main(["run", sys.argv[1], "--out", sys.argv[2]])
 """
 
 
+@pytest.mark.slow
 def test_sigterm_exits_143_with_one_line(tmp_path: Path) -> None:
     # In a subprocess: without pathfollow's handler, SIGTERM would end pytest itself.
     file = write_scenario(tmp_path, BASE)
@@ -235,6 +236,7 @@ KILL_MOMENTS = [
 ]
 
 
+@pytest.mark.slow
 def test_sigkill_while_writing_leaves_every_file_complete(tmp_path: Path) -> None:
     versions = _Versions(tmp_path / "expected")
     out = tmp_path / "out"

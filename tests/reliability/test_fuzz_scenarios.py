@@ -135,6 +135,7 @@ def _write(folder: str, content: bytes) -> Path:
     return file
 
 
+@pytest.mark.slow
 @fuzz(100)
 @given(documents)
 def test_load_and_prepare_succeed_or_raise_input_error(content: bytes) -> None:

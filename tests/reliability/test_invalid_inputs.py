@@ -385,6 +385,7 @@ def test_byte_order_mark_is_accepted(tmp_path: Path) -> None:
     assert load_scenario(file).name == "short"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "code", "field"),
     [
@@ -407,6 +408,7 @@ def test_real_entry_point(args: list[str], code: int, field: str | None, tmp_pat
     assert listing(tmp_path) == {}
 
 
+@pytest.mark.slow
 def test_real_entry_point_geometry_error(tmp_path: Path) -> None:
     file = write_scenario(tmp_path, mutate(BASE, ("path.control_points", STRAIGHT_3D)))
     proc = subprocess.run(

@@ -55,6 +55,7 @@ def _lateral_velocity(model, traj, torque_fn):
     return np.asarray(jax.jit(jax.vmap(one))(traj.t, traj.q, traj.z))
 
 
+@pytest.mark.slow
 def test_kinetic_energy_conserved_without_inputs_and_gravity(free_motion):
     model, traj = free_motion
     t, v = _energies(model, traj)
@@ -66,6 +67,7 @@ def test_kinetic_energy_conserved_without_inputs_and_gravity(free_motion):
     assert np.ptp(traj.q[:, 2]) > 1.0 and np.ptp(traj.q[:, 5]) > 1.0
 
 
+@pytest.mark.slow
 def test_total_energy_conserved_under_gravity_and_a_conservative_force():
     model = unicycle_rpr()
     p = model.params
@@ -96,6 +98,7 @@ def test_rolling_constraint_holds_along_the_motion(free_motion):
     assert speed.max() > 1e-3
 
 
+@pytest.mark.slow
 def test_failed_simulation_raises_numerical_error(free_motion):
     model, _ = free_motion
     with pytest.raises(NumericalError, match="maximum number of solver steps"):

@@ -131,6 +131,7 @@ def test_a_urdf_with_its_own_base_refuses_platform_parameters(tmp_path):
     assert info.value.field == "robot.base.mass"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("build", [tiago, ur5_on_base], ids=["tiago", "ur5"])
 def test_urdf_mass_matrix_equals_the_energy_route(build):
     # Geometric Jacobians against the Hessian of T from the bodies' poses (autodiff).
@@ -206,6 +207,7 @@ def test_scenario_urdf_keys(tmp_path):
         scenario_from_mapping(base | {"robot": {"model": "tiago", "base": {"mas": 1.0}}})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("build", [tiago, ur5_on_base], ids=["tiago", "ur5"])
 def test_urdf_newton_euler_coriolis_equals_christoffel_symbols(build):
     from pathfollow.robot.reduction import christoffel_product, coriolis_product
@@ -221,6 +223,7 @@ def test_urdf_newton_euler_coriolis_equals_christoffel_symbols(build):
     np.testing.assert_allclose(fast, swapped, rtol=0, atol=1e-12 * scale)
 
 
+@pytest.mark.slow
 def test_a_payload_on_a_urdf_robot_enters_its_coriolis_terms():
     from pathfollow.robot.payload import with_payload
     from pathfollow.robot.reduction import christoffel_product, coriolis_product

@@ -175,6 +175,7 @@ def _cross_check(ours, model, wheels, ee_frame: str, seed: int):
     return worst
 
 
+@pytest.mark.slow
 def test_pinocchio_tiago_reduced_dynamics_and_end_effector():
     ours = tiago()
     model, wheels = pinocchio_tiago()
@@ -183,6 +184,7 @@ def test_pinocchio_tiago_reduced_dynamics_and_end_effector():
     assert max(worst.values()) < REL, worst
 
 
+@pytest.mark.slow
 def test_pinocchio_ur5_on_base_reduced_dynamics_and_end_effector():
     ours = ur5_on_base()
     path = str(example_robot_data("ur_description/urdf/ur5_robot.urdf"))
@@ -192,6 +194,7 @@ def test_pinocchio_ur5_on_base_reduced_dynamics_and_end_effector():
     assert max(worst.values()) < REL, worst
 
 
+@pytest.mark.slow
 def test_pinocchio_ur5_on_an_offset_heavier_platform():
     # The platform's centre of mass off the axle, a turned mount and another gravity.
     base = BaseParams(
@@ -222,6 +225,7 @@ def test_tiago_wheel_asymmetry_is_negligible():
     assert 0.0 < worst["Q"] < 1e-8, worst  # measured 8e-10
 
 
+@pytest.mark.slow
 def test_urdf_reference_robot_round_trip(tmp_path):
     # The reference robot exported as a wheeled URDF loads back through the URDF route as
     # the same model: same reduced dynamics, end effector and Jacobian.

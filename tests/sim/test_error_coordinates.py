@@ -49,6 +49,7 @@ def _states(setup, n: int, seed: int = 0):
     return out
 
 
+@pytest.mark.slow
 def test_split_field_is_the_physical_field_in_new_coordinates(k3_offset):
     """x' = (q', z' - d/dt z_ref, u'), with d/dt z_ref by jvp along the physical motion."""
     c = k3_offset.controller
@@ -114,6 +115,7 @@ def test_segment_plan_cuts_at_every_knot_and_saves_each_sample_once(k3_offset):
     assert np.array_equal(np.sort(allidx), np.arange(opts.output_times().size))
 
 
+@pytest.mark.slow
 def test_fast_loop_matches_radau_on_the_physical_form():
     """KenCarp5 in (q, e_z, u) vs scipy Radau in (q, z, u) over the stiff start, 0.25 s."""
     setup = prepare(scenario_from_mapping(short_scenario(t_end=0.25)))

@@ -174,6 +174,7 @@ def test_mujoco_plant_needs_a_timestep_that_divides_the_sample_time():
         MujocoSettings(integrator="leapfrog")  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_mujoco_free_body_moves_as_the_reduced_models_forward_dynamics():
     """Gravity compensation plus a small constant wheel torque, held for 0.5 s.
 

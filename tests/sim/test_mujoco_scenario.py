@@ -41,6 +41,7 @@ def test_mujoco_keys_need_kind_mujoco():
     assert exc.value.field == "plant.timestep" and "mujoco" in str(exc.value)
 
 
+@pytest.mark.slow
 def test_a_short_mujoco_run_writes_contacts_twin_and_figures(tmp_path):
     """1 s of paper-k4-mujoco: it completes, stays near the path (the approach is under
     way, so the bound is loose), and the folder has the contact records and the figure

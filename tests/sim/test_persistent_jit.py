@@ -113,12 +113,14 @@ def test_unkeyable_arguments_and_no_store_fall_back_to_filter_jit(store, monkeyp
     assert not list(store.glob("*"))
 
 
+@pytest.mark.slow
 def test_the_closed_loop_segment_from_the_store_equals_filter_jit(store, short_setup):
     s = short_setup
     loop = continuous.make_loop(s.plant, s.controller, s.q0, s.disturbances.forces)
     x0 = continuous._to_error(s.controller, continuous._state(s.q0, s.z0, s.u0))
     ts = jnp.linspace(0.0, 0.1, 21)
-    args = (loop, x0, jnp.asarray(0.0), jnp.asarray(0.1), ts, jnp.zeros(5), s.options.solver)
+    structure, tol = continuous._split_settings(s.options.solver)
+    args = (loop, x0, jnp.asarray(0.0), jnp.asarray(0.1), ts, jnp.zeros(5), structure, tol)
     stored = pj.persistent_jit(continuous._segment_impl)
     stored(*args)
     out = pj.persistent_jit(continuous._segment_impl)(*args)  # loaded, not traced

@@ -72,6 +72,7 @@ def test_no_plant_table_or_equal_parameters_take_the_matched_loop():
     assert not make_loop(wheel.plant, wheel.controller, wheel.q0).same_kinematics
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "plant",
     [
@@ -239,6 +240,7 @@ class _BodyPayload(UnicycleRPR):
         return jnp.append(masses, 1.3), jnp.concatenate([inertias, jnp.zeros((1, 3, 3))])
 
 
+@pytest.mark.slow
 def test_payload_equals_an_extra_body():
     params = UnicycleRPRParams()
     bodies = _BodyPayload(params)

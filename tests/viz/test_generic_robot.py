@@ -92,6 +92,7 @@ def _legend_texts(ax) -> list[str]:
     return [t.get_text() for t in legend.get_texts()] if legend is not None else []
 
 
+@pytest.mark.slow
 def test_figures_have_a_curve_per_entry(tmp_path: Path, chain: ChainRobot) -> None:
     traj = trajectory(chain)
     knots = [4.0, 8.0]
@@ -178,6 +179,7 @@ def test_a_robot_without_shapes_is_its_skeleton() -> None:
     assert pose.polygons == [] and pose.lines == {} and pose.markers == {}
 
 
+@pytest.mark.slow
 def test_snapshot_and_animation_of_other_robots(tmp_path: Path, chain: ChainRobot) -> None:
     for robot in (chain, BareChainRobot(n_m=chain.n_m)):
         traj = trajectory(robot)

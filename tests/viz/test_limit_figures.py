@@ -202,6 +202,7 @@ def test_speed_figure_panels(synthetic_run: SyntheticRun) -> None:
     assert "speed governor" in fig.get_suptitle()
 
 
+@pytest.mark.slow
 def test_speed_png_only_for_a_governed_run(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     meta = {**synthetic_run.meta, "snapshots": False}
     context = {
@@ -291,6 +292,7 @@ def test_other_bad_arguments(tmp_path: Path, synthetic_run: SyntheticRun) -> Non
 # ---------------------------------------------------------- comparison figures
 
 
+@pytest.mark.slow
 def test_comparison_figures_are_written(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     model = synthetic_run.meta["model"]
     other = dict(synthetic_run.traj)

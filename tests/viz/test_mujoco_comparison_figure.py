@@ -39,6 +39,7 @@ def _runs(synthetic_run):
     return model_run, mujoco_run, contacts
 
 
+@pytest.mark.slow
 def test_mujoco_plant_comparison_figure_draws_both_runs_and_the_contacts(synthetic_run, tmp_path):
     model_run, mujoco_run, contacts = _runs(synthetic_run)
     out = plant_comparison_figure(

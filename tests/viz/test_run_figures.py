@@ -48,6 +48,7 @@ def _no_temp_files(directory: Path) -> None:
     assert leftovers == []
 
 
+@pytest.mark.slow
 def test_writes_every_figure_as_a_valid_png(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     written = _write(synthetic_run, tmp_path / "figures")
     assert [p.name for p in written] == EXPECTED
@@ -57,6 +58,7 @@ def test_writes_every_figure_as_a_valid_png(tmp_path: Path, synthetic_run: Synth
     _no_temp_files(tmp_path / "figures")
 
 
+@pytest.mark.slow
 def test_partial_run_with_knots_beyond_its_end(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     # Cut just after the first knot: its zoom is clipped, the other three lie outside.
     run = truncate(synthetic_run, 8.1)
@@ -67,6 +69,7 @@ def test_partial_run_with_knots_beyond_its_end(tmp_path: Path, synthetic_run: Sy
         _assert_valid_png(path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("t_stop", [0.0, 0.01])
 def test_one_or_two_samples_still_draw(
     tmp_path: Path, synthetic_run: SyntheticRun, t_stop: float

@@ -11,6 +11,7 @@ cuts; each segment is one call of a compiled solve. Saved states are physical
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import diffrax
 import jax
@@ -77,7 +78,45 @@ _explicit_jit = jax.jit(explicit_part)
 _implicit_jit = jax.jit(implicit_part)
 
 
-def _terms_and_solver(settings: SolverSettings):
+@dataclass(frozen=True)
+class _SolverStructure:
+    """What of :class:`SolverSettings` shapes the compiled solve (its static part).
+
+    The tolerances are inputs of the program instead (:func:`_tolerances`): runs that
+    differ only in them (a tight cross-check, a looser sweep) share one compilation.
+    """
+
+    solver: str
+    max_steps: int
+    scan_kind: str | None
+    weighted: bool
+
+
+def _split_settings(settings: SolverSettings) -> tuple[_SolverStructure, jax.Array]:
+    """``settings`` as its static structure and its tolerances, shape (6,)."""
+    structure = _SolverStructure(
+        settings.solver,
+        int(settings.max_steps),
+        settings.scan_kind,
+        settings.velocity_error_weight != 1.0,
+    )
+    return structure, _tolerances(settings)
+
+
+def _tolerances(settings: SolverSettings) -> jax.Array:
+    """``rtol, atol, newton_rtol, newton_atol, max_path_error, velocity_error_weight``."""
+    values = [
+        settings.rtol,
+        settings.atol,
+        settings.newton_rtol,
+        settings.newton_atol,
+        settings.max_path_error,
+        settings.velocity_error_weight,
+    ]
+    return jnp.asarray(np.array(values, dtype=np.float64))
+
+
+def _terms_and_solver(structure: _SolverStructure, tol: jax.Array):
     def explicit(t, x, args):
         return _explicit_jit(args[0], t, x, args[1])
 
@@ -87,17 +126,15 @@ def _terms_and_solver(settings: SolverSettings):
     def both(t, x, args):
         return explicit(t, x, args) + implicit(t, x, args)
 
-    solver_cls = SOLVERS[settings.solver]
-    kwargs: dict = {"scan_kind": settings.scan_kind}
+    solver_cls = SOLVERS[structure.solver]
+    kwargs: dict = {"scan_kind": structure.scan_kind}
     if issubclass(solver_cls, diffrax.AbstractImplicitSolver):
         # The chord iteration gets its own tolerance, decoupled from the step's rtol/atol
         # (diffrax's default, the step tolerance / 100, sits below the rounding noise of
         # the right-hand side near the arm's stretched pose).
-        kwargs["root_finder"] = diffrax.VeryChord(
-            rtol=settings.newton_rtol, atol=settings.newton_atol
-        )
+        kwargs["root_finder"] = diffrax.VeryChord(rtol=tol[2], atol=tol[3])
     solver = solver_cls(**kwargs)
-    if settings.solver in IMEX_SOLVERS:
+    if structure.solver in IMEX_SOLVERS:
         terms = diffrax.MultiTerm(diffrax.ODETerm(explicit), diffrax.ODETerm(implicit))
     else:
         terms = diffrax.ODETerm(both)
@@ -111,26 +148,26 @@ def _segment_impl(
     t1: jax.Array,
     ts: jax.Array,
     force: jax.Array,
-    settings: SolverSettings,
+    structure: _SolverStructure,
+    tol: jax.Array,
 ):
     """One segment ``[t0, t1]`` in error coordinates.
 
+    ``structure`` and ``tol`` (shape (6,), :func:`_tolerances`) are the solver settings.
     Returns the physical states at ``ts`` (inside ``[t0, t1]``), the error state to start
     the next segment from (after the jump map at ``t1``), a status code (0 ok, 1 event,
     2 solver failure) and the solver statistics.
     """
     controller = loop.controller
-    terms, solver = _terms_and_solver(settings)
+    terms, solver = _terms_and_solver(structure, tol)
 
     def diverged(t, x, args, **kwargs):
-        return jnp.logical_not(acceptable(args[0].controller, t, x, settings.max_path_error))
+        return jnp.logical_not(acceptable(args[0].controller, t, x, tol[4]))
 
     controller_kwargs: dict = {}
-    if not loop.matched and settings.velocity_error_weight != 1.0:
+    if not loop.matched and structure.weighted:
         n_q, n_z = controller.model.n_q, controller.model.n_z
-        weight = jnp.concatenate(
-            [jnp.ones(n_q), jnp.full(n_z, settings.velocity_error_weight), jnp.ones(1)]
-        )
+        weight = jnp.concatenate([jnp.ones(n_q), jnp.full(n_z, tol[5]), jnp.ones(1)])
 
         def norm(err: jax.Array) -> jax.Array:
             return jnp.sqrt(jnp.mean((weight * err) ** 2))
@@ -145,11 +182,9 @@ def _segment_impl(
         y0=x0,
         args=(loop, force),
         saveat=diffrax.SaveAt(ts=ts, t1=True),
-        stepsize_controller=diffrax.PIDController(
-            rtol=settings.rtol, atol=settings.atol, **controller_kwargs
-        ),
+        stepsize_controller=diffrax.PIDController(rtol=tol[0], atol=tol[1], **controller_kwargs),
         event=diffrax.Event(diverged),
-        max_steps=settings.max_steps,
+        max_steps=structure.max_steps,
         throw=False,
     )
     xs, x_end = sol.ys[:-1], sol.ys[-1]
@@ -167,8 +202,8 @@ _solve_segment = persistent_jit(_segment_impl)
 
 
 @persistent_jit
-def _solve_segment_batch(loops: ClosedLoop, x0s, t0, t1, ts, forces, settings):
-    return jax.vmap(lambda lp, x, f: _segment_impl(lp, x, t0, t1, ts, f, settings))(
+def _solve_segment_batch(loops: ClosedLoop, x0s, t0, t1, ts, forces, structure, tol):
+    return jax.vmap(lambda lp, x, f: _segment_impl(lp, x, t0, t1, ts, f, structure, tol))(
         loops, x0s, forces
     )
 
@@ -219,10 +254,10 @@ def simulate_continuous(
     forces = forces if forces is not None else ForceSchedule.none(controller.model.n_q)
     loop = make_loop(plant, controller, q0, forces)
     x0 = _to_error(controller, _state(q0, z0, u0, loop.governed))
-    settings = options.solver
+    structure, tol = _split_settings(options.solver)
 
     def solve(x, t0, t1, ts, f):
-        return _solve_segment(loop, x, t0, t1, ts, f, settings)
+        return _solve_segment(loop, x, t0, t1, ts, f, structure, tol)
 
     arrived = _arrival_test(controller) if loop.governed else None
     ts = options.output_times()
@@ -311,10 +346,10 @@ def simulate_continuous_batch(
     stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *loops)
     y0s = jnp.stack([_state(q, z, u0, governed) for q, z in zip(q0s, z0s, strict=True)])
     x0s = _to_error_batch(stacked.controller, y0s)
-    settings = options.solver
+    structure, tol = _split_settings(options.solver)
 
     def solve(x, t0, t1, ts, f):
-        return _solve_segment_batch(stacked, x, t0, t1, ts, f, settings)
+        return _solve_segment_batch(stacked, x, t0, t1, ts, f, structure, tol)
 
     arrived = _arrival_test(controllers[0]) if governed else None
     ys, codes, stats = run_segments(solve, x0s, options, list(forces), n, arrived)

@@ -192,7 +192,8 @@ def simulate_digital(
     n_sub = options.substeps()
     ts = options.output_times()
     n_out = ts.size
-    width = min(_chunk_outputs(per_out, n_sub), n_out)
+    # Not cut to n_out: a short run then shares its chunk program with longer ones.
+    width = _chunk_outputs(per_out, n_sub)
     delay = int(options.delay_samples)
     y0 = jnp.concatenate([jnp.asarray(q0, float), jnp.asarray(z0, float), jnp.array([u0])])
     carry = (
@@ -200,7 +201,9 @@ def simulate_digital(
         jnp.zeros(n_z),
         jnp.array(False),
         jnp.array(True),
-        jnp.array(jnp.inf),
+        # Strongly typed, as the chunk returns it: the first call and the next ones then
+        # share one program (a weak-typed scalar would be a second compilation).
+        jnp.array(np.inf, dtype=jnp.float64),
         jnp.zeros(n_z),
         jnp.zeros(n_z),
         jnp.zeros((max(delay, 1), n_z)),
@@ -224,7 +227,7 @@ def simulate_digital(
                 jnp.asarray(n_out),
                 jnp.asarray(per_out),
                 jnp.asarray(n_sub),
-                jnp.asarray(ts_ctrl),
+                jnp.asarray(ts_ctrl, dtype=jnp.float64),
                 width,
                 options.zdot_ref == "backward-difference",
                 delay,

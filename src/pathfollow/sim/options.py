@@ -26,7 +26,11 @@ def output_times(t_end: float, output_rate: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """The adaptive solver of the continuous loop (one compiled program per value).
+    """The adaptive solver of the continuous loop.
+
+    ``solver``, ``max_steps`` and ``scan_kind`` (and whether ``velocity_error_weight`` is 1)
+    shape the compiled program; the tolerances are its inputs, so runs that differ only
+    in them share one compilation.
 
     Attributes
     ----------
