@@ -7,6 +7,8 @@ either finds the stored program or traces again; a counter in the function's Pyt
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -126,3 +128,16 @@ def test_the_closed_loop_segment_from_the_store_equals_filter_jit(store, short_s
     out = pj.persistent_jit(continuous._segment_impl)(*args)  # loaded, not traced
     assert len(list(store.glob("segment_impl-*.jaxexport"))) == 1
     assert _same(out, eqx.filter_jit(continuous._segment_impl)(*args))
+
+
+def test_the_program_log_names_each_program_and_who_asked(store, tmp_path, monkeypatch):
+    log = tmp_path / "log" / "programs.txt"
+    log.parent.mkdir()
+    monkeypatch.setenv("PATHFOLLOW_PROGRAM_LOG", str(log))
+    pj.persistent_jit(settle)(*_args(gain=0.5))
+    pj.persistent_jit(settle)(*_args(gain=0.25))  # another static value: another program
+    lines = [ln.split(" ", 2) for ln in log.read_text().splitlines()]
+    assert [ln[0] for ln in lines] == ["settle", "settle"] and lines[0][1] != lines[1][1]
+    assert all("test_the_program_log_names_each_program" in ln[2] for ln in lines)
+    texts = [(Path(f"{log}.keys") / key).read_text() for _, key, _ in lines]
+    assert "float:0.5" in texts[0] and "float:0.25" in texts[1]
