@@ -35,7 +35,7 @@ def _run(argv: list[str]) -> int:
     return int(exc.value.code)
 
 
-def test_run_writes_the_results_contract(tmp_path):
+def test_run_writes_the_results_contract(tmp_path, capsys):
     from pathfollow.scenario import load_scenario
 
     data = load_scenario("paper-k4").model_dump()
@@ -49,6 +49,10 @@ def test_run_writes_the_results_contract(tmp_path):
     out = tmp_path / "out"
     code = _run(["run", str(scenario), "--out", str(out)])
     assert code == 0
+    # stderr is not a terminal here: no bar, but progress lines up to the end of the run.
+    progress = [ln for ln in capsys.readouterr().err.splitlines() if "s simulated" in ln]
+    assert progress and progress[0].startswith("short-k4 (continuous): ")
+    assert progress[-1].endswith(": 0.25 / 0.25 s simulated") and len(progress) <= 11
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary) >= SUMMARY_KEYS
     assert summary["completed"] is True

@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -178,9 +179,14 @@ def popen(args: list[str], cwd: Path | None = None) -> subprocess.Popen[str]:
     )
 
 
+#: A progress line of a run whose stderr is not a terminal (not an error line).
+PROGRESS_LINE = re.compile(r"^\S.* \((continuous|digital, Ts = \S+ s)\): \S+ / \S+ s simulated$")
+
+
 def assert_one_line_error(err: str, field: str | None = None) -> str:
-    """stderr holds exactly one non-empty line, no traceback, naming ``field``."""
-    lines = [ln for ln in err.splitlines() if ln.strip()]
+    """stderr holds exactly one non-empty line besides progress lines, no traceback,
+    naming ``field``."""
+    lines = [ln for ln in err.splitlines() if ln.strip() and not PROGRESS_LINE.match(ln)]
     assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err}"
     line = lines[0]
     assert "Traceback" not in err and "internal error" not in err, err

@@ -13,6 +13,7 @@ import copy
 import json
 import re
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -57,17 +58,40 @@ def test_a_huge_geometry_table_is_rejected_at_once(tmp_path: Path):
     assert not any(tmp_path.iterdir())
 
 
-def _interrupt(tmp_path: Path, data: dict, signum: int, after: float) -> tuple[int, str, Path]:
+def _interrupt(
+    tmp_path: Path, data: dict, signum: int, after: float | None
+) -> tuple[int, str, Path]:
+    """Start a run, signal it, return its exit code, stderr and partial trajectory.
+
+    ``after``: seconds to wait before the signal; None: until the run's first progress
+    line (its program compiled or loaded, a first segment or chunk simulated).
+    """
     scenario = write_scenario(tmp_path, data)
     out = tmp_path / "out"
     proc = popen([*entry_point(), "run", str(scenario), "--out", str(out), "--no-figures"])
-    time.sleep(after)
+    lines: list[str] = []
+    simulating = threading.Event()
+
+    def read() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            if "s simulated" in line:
+                simulating.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    if after is None:
+        assert simulating.wait(timeout=600), "no progress line: " + "".join(lines)
+    else:
+        time.sleep(after)
     assert proc.poll() is None, "the run ended before it was interrupted"
     t0 = time.perf_counter()
     proc.send_signal(signum)
-    _, err = proc.communicate(timeout=60)
+    proc.wait(timeout=60)
     assert time.perf_counter() - t0 < 2.0, "the signal took effect only after 2 s"
-    return proc.returncode, err, out / "trajectory.partial.npz"
+    reader.join(timeout=10)
+    return proc.returncode, "".join(lines), out / "trajectory.partial.npz"
 
 
 def _check_partial(path: Path, err: str) -> np.lib.npyio.NpzFile:
@@ -81,25 +105,14 @@ def _check_partial(path: Path, err: str) -> np.lib.npyio.NpzFile:
     return arrays
 
 
-@pytest.fixture(scope="module")
-def warm_digital(tmp_path_factory: pytest.TempPathFactory) -> None:
-    """The long run's program, compiled once into the persistent cache by a short run."""
-    data = copy.deepcopy(LONG_DIGITAL)
-    data["simulation"]["t_end"] = 0.05
-    folder = tmp_path_factory.mktemp("warm")
-    code, _, err, _ = _run(["run", str(write_scenario(folder, data)), "--out", str(folder / "o"),
-                            "--no-figures", "--no-animation"])  # fmt: skip
-    assert code == 0, err
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_long_digital_run_stops_on_a_signal(warm_digital, tmp_path: Path, signum, code):
-    # 30 s: on a loaded 2-core machine start-up and the cached program's load take 10-20 s.
-    got, err, partial = _interrupt(tmp_path, LONG_DIGITAL, signum, after=30.0)
+def test_a_long_digital_run_stops_on_a_signal(tmp_path: Path, signum, code):
+    # At its first progress line the run has simulated a chunk: the signal finds it running.
+    got, err, partial = _interrupt(tmp_path, LONG_DIGITAL, signum, after=None)
     assert got == code, err
     arrays = _check_partial(partial, err)
-    # The compiled program came from the cache: samples were computed before the signal.
+    # Samples were computed before the signal, and they are kept.
     assert arrays["t"].size > 0 and "controls" in arrays
     # It names the time it reached: the start of the saved interval under way.
     reached = float(re.search(r"interrupted at t = ([-+0-9.e]+) s", err).group(1))

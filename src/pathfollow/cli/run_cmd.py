@@ -66,6 +66,19 @@ def _fmt(x: object) -> str:
     return str(x)
 
 
+def _progress_lines(name: str, kind: str, t_end: float) -> ProgressSink:
+    """A progress sink printing ``name (kind): 4 / 40 s simulated`` now and then."""
+    shown = [-1]
+
+    def sink(fraction: float) -> None:
+        tenth = int(fraction * 10 + 1e-9)
+        if fraction > 0 and tenth > shown[0]:
+            shown[0] = tenth
+            console.print(f"{name} ({kind}): {fraction * t_end:.3g} / {t_end:g} s simulated")
+
+    return sink
+
+
 @contextlib.contextmanager
 def console_stage(stage: str, setup: Setup, out: Path) -> Iterator[ProgressSink | None]:
     """Show a run's stages on stderr (a :data:`pathfollow.runner.StageHook`).
@@ -81,6 +94,11 @@ def console_stage(stage: str, setup: Setup, out: Path) -> Iterator[ProgressSink 
         # Continuous options have no sample time.
         ts = getattr(setup.options, "sample_time", 0.0)
         kind = f"digital, Ts = {ts:g} s" if ts else "continuous"
+        if not console.is_terminal:
+            # A log file or a pipe gets no bar: a line at the first progress (compiled,
+            # simulating) and at each further tenth of the run.
+            yield _progress_lines(name, kind, t_end)
+            return
         with Progress(
             TextColumn(f"[bold]{name}[/] ({kind})"),
             BarColumn(),

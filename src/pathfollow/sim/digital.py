@@ -217,8 +217,10 @@ def simulate_digital(
     report(0.0)
     # Sample time and loop counts are traced, so studies over Ts share one compilation.
     stats = {"samples": round(options.t_end / ts_ctrl), "plant_substeps": n_sub}
-    while j < n_out:
-        try:
+    # The whole loop, not only the compiled call: a signal can also land in the host's
+    # copying or progress report between two calls, and the samples done are kept then.
+    try:
+        while j < n_out:
             j_new, carry, (c_ys, c_taus, c_zrds, c_meas) = call(
                 _solve_chunk,
                 loop,
@@ -233,19 +235,22 @@ def simulate_digital(
                 delay,
                 options.max_path_error,
             )
-        except Interrupted as exc:
-            exc.t = float(ts[j]) if j < n_out else float(ts[-1])
-            kept = meas if noise.active else None
-            exc.partial = RawSolution(ts, ys, taus, zrds, "interrupted", exc.t, stats, kept)
-            raise
-        j_new = int(j_new)
-        k = j_new - j
-        ys[j:j_new], taus[j:j_new] = np.asarray(c_ys)[:k], np.asarray(c_taus)[:k]
-        zrds[j:j_new], meas[j:j_new] = np.asarray(c_zrds)[:k], np.asarray(c_meas)[:k]
-        j = j_new
-        report(j / n_out)
-        if not bool(carry[3]):
-            break
+            j_new = int(j_new)
+            k = j_new - j
+            ys[j:j_new], taus[j:j_new] = np.asarray(c_ys)[:k], np.asarray(c_taus)[:k]
+            zrds[j:j_new], meas[j:j_new] = np.asarray(c_zrds)[:k], np.asarray(c_meas)[:k]
+            j = j_new
+            report(j / n_out)
+            if not bool(carry[3]):
+                break
+    except Interrupted as exc:
+        # Rows copied before the signal count as done, whether or not j moved on.
+        while j < n_out and np.isfinite(ys[j, 0]):
+            j += 1
+        exc.t = float(ts[j]) if j < n_out else float(ts[-1])
+        kept = meas if noise.active else None
+        exc.partial = RawSolution(ts, ys, taus, zrds, "interrupted", exc.t, stats, kept)
+        raise
     ok = bool(carry[3])
     return RawSolution(
         ts,

@@ -94,35 +94,40 @@ def run_segments(
     totals: dict[str, np.ndarray] = {}
     x = x0
     report(0.0)
-    for k, idx in enumerate(index):
-        t0, t1 = bounds[k], bounds[k + 1]
-        # Fixed width (padded with t1) so every segment reuses one compilation.
-        seg_ts = np.full(width, t1)
-        seg_ts[: idx.size] = ts[idx]
-        # Forces are constant over a segment (cut at their edges): its midpoint decides.
-        mid = 0.5 * (t0 + t1)
-        f = np.stack([fs.active(mid) for fs in forces])
-        f = f[0] if batch is None else f
-        try:
+    t_now = 0.0
+    # The whole loop, not only the compiled call: a signal can also land in the host's
+    # copying or progress report between two calls, and the segments done are kept then.
+    try:
+        for k, idx in enumerate(index):
+            t0, t1 = bounds[k], bounds[k + 1]
+            t_now = float(t0)
+            # Fixed width (padded with t1) so every segment reuses one compilation.
+            seg_ts = np.full(width, t1)
+            seg_ts[: idx.size] = ts[idx]
+            # Forces are constant over a segment (cut at their edges): its midpoint decides.
+            mid = 0.5 * (t0 + t1)
+            f = np.stack([fs.active(mid) for fs in forces])
+            f = f[0] if batch is None else f
             out, x, c, stats = call(
                 solve, x, jnp.asarray(t0), jnp.asarray(t1), jnp.asarray(seg_ts), jnp.asarray(f)
             )
-        except Interrupted as exc:
-            # Keep what the finished segments saved; the caller writes it.
-            exc.t = float(t0)
-            exc.partial = (ys, code, totals)
-            raise
-        out, c = np.asarray(out), np.asarray(c)
-        running = code == 0
-        ys[..., idx, :] = np.where(running[..., None, None], out[..., : idx.size, :], np.nan)
-        code = np.where(running, c, code)
-        for key, v in stats.items():
-            v = np.asarray(v)
-            if v.shape == lead and key.startswith("num_"):
-                totals[key] = totals.get(key, 0) + np.where(running, v, 0)
-        report(t1 / bounds[-1])
-        if not np.any(code == 0) or (arrived is not None and arrived(np.asarray(x))):
-            break
+            out, c = np.asarray(out), np.asarray(c)
+            running = code == 0
+            ys[..., idx, :] = np.where(running[..., None, None], out[..., : idx.size, :], np.nan)
+            code = np.where(running, c, code)
+            for key, v in stats.items():
+                v = np.asarray(v)
+                if v.shape == lead and key.startswith("num_"):
+                    totals[key] = totals.get(key, 0) + np.where(running, v, 0)
+            t_now = float(t1)
+            report(t1 / bounds[-1])
+            if not np.any(code == 0) or (arrived is not None and arrived(np.asarray(x))):
+                break
+    except Interrupted as exc:
+        # Keep what the finished segments saved; the caller writes it.
+        exc.t = t_now
+        exc.partial = (ys, code, totals)
+        raise
     return ys, code, totals
 
 
