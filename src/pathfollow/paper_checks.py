@@ -7,9 +7,9 @@ and whether it is met. The rows are computed here from what the runs saved (each
 ``torques.json``), so :func:`verify_report` can recompute them from a finished folder and
 hold report.md to them: the same rows, every bound met, every linked file present.
 
-The bounds are those the test suite held each study to before the whole studies moved out
-of it (a study's machinery is tested on a short horizon; its numbers are checked here, on
-the full runs ``make demo`` makes).
+The test suite runs each study's machinery on a short horizon or a few cases; the
+studies' numbers are checked here, on the full runs that ``make demo`` makes, which fails
+when a check is not met.
 """
 
 from __future__ import annotations

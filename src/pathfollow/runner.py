@@ -42,6 +42,7 @@ from pathfollow.sim.closed_loop import Start
 from pathfollow.sim.closed_loop import simulate as simulate_loop
 from pathfollow.sim.continuous import make_loop
 from pathfollow.sim.disturbances import Disturbances, ForceSchedule, SensorNoise
+from pathfollow.sim.interruptible import taken
 from pathfollow.sim.io import write_json_atomic, write_npz_atomic, write_trajectory_csv
 from pathfollow.sim.metrics import actuator_metrics, governor_metrics, run_metrics
 from pathfollow.sim.options import (
@@ -1138,6 +1139,7 @@ def run_scenario(
         with hook("simulate", setup, folder) as sink, progress_sink(sink):
             result = simulate(setup)
     except Interrupted as exc:
+        taken()  # handled here: the partial is written before the interruption goes on
         if exc.partial is not None:
             exc.saved = str(write_partial(exc.partial, setup, folder))
         raise

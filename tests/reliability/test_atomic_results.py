@@ -35,6 +35,7 @@ from _relhelp import (
 from PIL import Image
 
 from pathfollow import runner
+from pathfollow.cli import run_cmd
 from pathfollow.errors import PathfollowError
 from pathfollow.sim import io as sim_io
 
@@ -125,6 +126,53 @@ def test_sigint_in_process_exits_130_with_one_line(
     assert code == 130
     assert "interrupted" in assert_one_line_error(err, "SIGINT")
     assert not (tmp_path / "out").exists()
+
+
+class _SignalInDel:
+    """Takes a SIGINT inside ``__del__``, where Python ignores what its handler raises."""
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(100_000):  # the handler runs between these bytecodes
+            pass
+
+
+def _lose_a_sigint() -> None:
+    _SignalInDel()  # collected at once: the handler's Interrupted is "ignored"
+
+
+@pytest.mark.parametrize("asks_again", [True, False], ids=["next-file", "end-of-command"])
+def test_a_sigint_whose_raise_python_ignored_still_interrupts(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    asks_again: bool,
+) -> None:
+    # As seen in CI: the signal landed in a garbage-collector callback of jaxlib's, the
+    # raise was dropped ("Exception ignored in ...") and the run finished with exit 0.
+    written = tmp_path / "next.txt"
+
+    def run_scenario(*args: object, **kwargs: object) -> SimpleNamespace:
+        _lose_a_sigint()
+        if asks_again:
+            sim_io.write_text_atomic(written, "a result file after the signal\n")
+        return SimpleNamespace(result=SimpleNamespace(summary={}), out=tmp_path / "out")
+
+    monkeypatch.setattr(runner, "run_scenario", run_scenario)
+    monkeypatch.setattr(run_cmd, "summary_table", lambda summary, out: "")
+    lost: list[BaseException] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_value))
+    before = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        file = write_scenario(tmp_path, BASE)
+        code, _, err = run_cli(["run", str(file), "--out", str(tmp_path / "out")], capsys)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert code == 130, err
+    assert [type(e).__name__ for e in lost] == ["Interrupted"]  # the raise Python dropped
+    assert "interrupted" in err.splitlines()[-1] and "SIGINT" in err.splitlines()[-1]
+    assert not written.exists() and temp_files(tmp_path) == []
 
 
 _SIGTERM_SELF = """

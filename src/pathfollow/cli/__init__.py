@@ -36,6 +36,7 @@ from pathfollow.cli import (  # noqa: E402, F401
     sweep_cmd,
 )
 from pathfollow.cli._app import Interrupted, app  # noqa: E402
+from pathfollow.sim.interruptible import note_signal, taken  # noqa: E402
 
 
 def _raise_interrupted(signum: int, frame: FrameType | None) -> None:
@@ -43,6 +44,7 @@ def _raise_interrupted(signum: int, frame: FrameType | None) -> None:
     # instead of interrupting the clean-up of temporary files.
     signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT else signal.SIG_DFL)
     _app.SIGNALLED.append(signum)
+    note_signal(signum)
     raise Interrupted(signum)
 
 
@@ -86,6 +88,7 @@ def main(argv: list[str] | None = None) -> None:
         args.remove("--debug")
     _app.STATE["debug"] = debug
     _app.SIGNALLED.clear()
+    taken()
     try:
         with _signals_raise():
             rv = app(args=args, prog_name="pathfollow", standalone_mode=False)
@@ -112,6 +115,16 @@ def main(argv: list[str] | None = None) -> None:
     # Without standalone mode typer *returns* the code of an Exit (130 for a
     # KeyboardInterrupt it caught) instead of raising it; commands themselves return None.
     code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+    if _app.SIGNALLED and code == 0:
+        # The handler's raise was lost (Python ignores exceptions in garbage-collector
+        # callbacks) and nothing after it asked again: still an interruption, not success.
+        taken()
+        code = _app.report(Interrupted(_app.SIGNALLED[0]), debug)
+        if argv is None:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        raise SystemExit(code)
     if code == 130:
         print(_app.interrupted_message(signal.SIGINT), file=sys.stderr)
     raise SystemExit(code)

@@ -16,6 +16,8 @@ from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
+from pathfollow.sim.interruptible import raise_if_signalled
+
 if TYPE_CHECKING:
     from pathfollow.robot.description import RobotLabels
 
@@ -50,6 +52,9 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
     told the format rather than guess it from the extension; ``suffix`` (e.g. ``".png"``)
     only makes the name say what it holds.
     """
+    # A signal whose first raise was lost (in a garbage-collector callback) stops the run
+    # here, between two files, rather than never.
+    raise_if_signalled()
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp_path: Path | None = None
