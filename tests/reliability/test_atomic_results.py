@@ -141,12 +141,17 @@ def _lose_a_sigint() -> None:
     _SignalInDel()  # collected at once: the handler's Interrupted is "ignored"
 
 
-@pytest.mark.parametrize("asks_again", [True, False], ids=["next-file", "end-of-command"])
+@pytest.mark.parametrize(
+    ("asks_again", "debug"),
+    [(True, False), (False, False), (True, True)],
+    ids=["next-file", "end-of-command", "debug"],
+)
 def test_a_sigint_whose_raise_python_ignored_still_interrupts(
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
     monkeypatch: pytest.MonkeyPatch,
     asks_again: bool,
+    debug: bool,
 ) -> None:
     # As seen in CI: the signal landed in a garbage-collector callback of jaxlib's, the
     # raise was dropped ("Exception ignored in ...") and the run finished with exit 0.
@@ -160,19 +165,21 @@ def test_a_sigint_whose_raise_python_ignored_still_interrupts(
 
     monkeypatch.setattr(runner, "run_scenario", run_scenario)
     monkeypatch.setattr(run_cmd, "summary_table", lambda summary, out: "")
-    lost: list[BaseException] = []
-    monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_value))
     before = signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         file = write_scenario(tmp_path, BASE)
-        code, _, err = run_cli(["run", str(file), "--out", str(tmp_path / "out")], capsys)
+        argv = ["run", str(file), "--out", str(tmp_path / "out"), *(["--debug"] * debug)]
+        code, _, err = run_cli(argv, capsys)
     finally:
         signal.signal(signal.SIGINT, before)
     assert code == 130, err
-    assert [type(e).__name__ for e in lost] == ["Interrupted"]  # the raise Python dropped
-    assert "interrupted" in err.splitlines()[-1] and "SIGINT" in err.splitlines()[-1]
     assert not written.exists() and temp_files(tmp_path) == []
+    if debug:
+        # The dropped raise, shown as Python shows it: the case this test is about.
+        assert "Exception ignored" in err and "Interrupted: SIGINT" in err
+    else:
+        assert "interrupted" in assert_one_line_error(err, "SIGINT")
 
 
 _SIGTERM_SELF = """

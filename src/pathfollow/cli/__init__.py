@@ -19,6 +19,7 @@ import sys
 import threading
 from collections.abc import Iterator
 from types import FrameType
+from typing import Any
 
 import typer
 
@@ -67,9 +68,24 @@ def _signals_raise() -> Iterator[None]:
         if current is default:
             previous[signum] = current
             signal.signal(signum, _raise_interrupted)
+    hook = sys.unraisablehook
+
+    def quiet_lost_interrupt(unraisable: Any) -> None:
+        # The handler raised inside a garbage-collector callback, where Python drops the
+        # exception: it is raised again at the next safe point (note_signal), so the
+        # dropped copy is no error of its own; --debug shows it.
+        if isinstance(unraisable.exc_value, Interrupted):
+            if _app.STATE.get("debug"):
+                sys.__unraisablehook__(unraisable)
+            return
+        hook(unraisable)
+
+    if previous:
+        sys.unraisablehook = quiet_lost_interrupt
     try:
         yield
     finally:
+        sys.unraisablehook = hook
         for signum, handler in previous.items():
             signal.signal(signum, handler)
 
