@@ -177,6 +177,7 @@ def test_lyapunov_identity_holds_with_the_governor_acting(governed, limited_run)
     assert any(abs(r) > 1e-3 for r in rates), rates
 
 
+@pytest.mark.slow
 def test_error_dynamics_still_exponential_when_governed(governed, limited_run):
     """With z = z_ref imposed and u advancing at s udot_nom, edot_d = -K_k e_d (eq. 28)."""
 
@@ -195,6 +196,7 @@ def test_error_dynamics_still_exponential_when_governed(governed, limited_run):
         np.testing.assert_allclose(e_d_dot, expected, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_real_time_step_refuses_a_governed_controller(governed):
     from pathfollow.control.realtime import RealTimeController
 
@@ -205,6 +207,7 @@ def test_real_time_step_refuses_a_governed_controller(governed):
 # -- runs ----------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_governed_run_stays_within_the_limits_and_slows_down(limited_run):
     traj, summary = limited_run.trajectory, limited_run.summary
     limits = np.array([20.0, 20.0, 20.0, 200.0, 20.0])

@@ -174,6 +174,7 @@ def test_the_sweep_report_is_self_contained_and_small(sweep_folder):
     assert not list(sweep_folder.glob(".*.tmp"))
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_the_run_report_loads_renders_and_its_slider_moves_the_robot(run_folder, tmp_path):
     assert CHROMIUM is not None
@@ -221,6 +222,7 @@ def test_the_run_report_loads_renders_and_its_slider_moves_the_robot(run_folder,
     assert a.shape == b.shape and np.abs(a - b).mean() > 0.05
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_the_sweep_report_loads_and_a_click_shows_the_variant(sweep_folder, tmp_path):
     assert CHROMIUM is not None
