@@ -87,6 +87,11 @@ def _holds(name: str, ok: bool, value: str = "") -> Check:
     return Check(name, value or ("yes" if ok else "no"), "yes", bool(ok))
 
 
+def _largest(values: Sequence[Any]) -> float | None:
+    """The largest of ``values``; None when there are none or one is not a finite number."""
+    return max(values) if values and all(_finite(v) for v in values) else None
+
+
 def _ratio(a: Any, b: Any) -> float | None:
     return a / b if _finite(a) and _finite(b) and b != 0 else None
 
@@ -196,7 +201,7 @@ def knot_spike_checks(rows: Sequence[Mapping[str, Any]]) -> list[Check]:
     out.append(
         _at_most(
             "knot spikes: max ‖d − d_d‖ before the knot, continuous runs [m]",
-            max(before) if before and all(_finite(b) for b in before) else None,
+            _largest(before),
             PATH_ERROR_BOUND_M,
         )
     )
@@ -204,7 +209,7 @@ def knot_spike_checks(rows: Sequence[Mapping[str, Any]]) -> list[Check]:
     out.append(
         _at_most(
             "knot spikes: time back below 1e-6 m after the knot [s]",
-            max(rec) if rec and all(_finite(x) for x in rec) else None,
+            _largest(rec),
             0.3,
         )
     )
@@ -216,7 +221,7 @@ def knot_spike_checks(rows: Sequence[Mapping[str, Any]]) -> list[Check]:
     out.append(
         _at_most(
             "knot spikes, Frenet k=4 and Bishop k=3: max ‖d − d_d‖ after the approach [m]",
-            max(smooth) if smooth and all(_finite(x) for x in smooth) else None,
+            _largest(smooth),
             PATH_ERROR_BOUND_M,
         )
     )

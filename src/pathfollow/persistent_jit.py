@@ -102,15 +102,16 @@ def _key(fn: Callable, static: Any, specs: list[jax.ShapeDtypeStruct]) -> str | 
             f"eqx_on_error={os.environ.get('EQX_ON_ERROR', '')}",
         ]
     )
-    _log_program(fn, text)
+    key = hashlib.sha256(text.encode()).hexdigest()[:32]
+    _log_program(fn, key, text)
     if " at 0x" in text:
         # A function or object keyed by its address: the same value in the next process
         # would get another name, and another with the same address could collide.
         return None
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
+    return key
 
 
-def _log_program(fn: Callable, text: str) -> None:
+def _log_program(fn: Callable, key: str, text: str) -> None:
     """Append which program a process asked for to ``$PATHFOLLOW_PROGRAM_LOG`` (if set).
 
     A diagnostic of compilation sharing: one line per program key and asking test or
@@ -120,7 +121,6 @@ def _log_program(fn: Callable, text: str) -> None:
     log = os.environ.get("PATHFOLLOW_PROGRAM_LOG")
     if not log:
         return
-    key = hashlib.sha256(text.encode()).hexdigest()[:32]
     who = os.environ.get("PYTEST_CURRENT_TEST", " ".join(sys.argv)).split(" (")[0]
     keys = Path(f"{log}.keys")
     with contextlib.suppress(OSError):

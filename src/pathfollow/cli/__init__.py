@@ -108,6 +108,10 @@ def main(argv: list[str] | None = None) -> None:
     try:
         with _signals_raise():
             rv = app(args=args, prog_name="pathfollow", standalone_mode=False)
+        if _app.SIGNALLED and rv in (None, 0):
+            # The handler's raise was lost (Python ignores exceptions in garbage-collector
+            # callbacks) and nothing after it asked again: an interruption, not success.
+            raise Interrupted(_app.SIGNALLED[0])
     except SystemExit as exc:  # typer/click exit paths
         raise SystemExit(exc.code) from None
     except Interrupted as exc:
@@ -131,16 +135,6 @@ def main(argv: list[str] | None = None) -> None:
     # Without standalone mode typer *returns* the code of an Exit (130 for a
     # KeyboardInterrupt it caught) instead of raising it; commands themselves return None.
     code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
-    if _app.SIGNALLED and code == 0:
-        # The handler's raise was lost (Python ignores exceptions in garbage-collector
-        # callbacks) and nothing after it asked again: still an interruption, not success.
-        taken()
-        code = _app.report(Interrupted(_app.SIGNALLED[0]), debug)
-        if argv is None:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(code)
-        raise SystemExit(code)
     if code == 130:
         print(_app.interrupted_message(signal.SIGINT), file=sys.stderr)
     raise SystemExit(code)
