@@ -72,7 +72,8 @@ def test_the_scenario_reference_shows_every_key_and_literal_choice(gen):
     assert "**(no description)**" not in page
     assert "one of `frenet`, `bishop`, `planar`" in page
     assert f"`{PathSpec.model_fields['degree'].default}`" in page
-    assert "`kencarp5`" in page and SimulationSpec.model_fields["solver"].default == "kencarp5"
+    default = SimulationSpec.model_fields["solver"].default
+    assert default == "kencarp5-linear" and f"`{default}`" in page and "`kencarp5`" in page
 
 
 def test_the_cli_reference_lists_every_command_and_option(gen):

@@ -283,8 +283,12 @@ FIELD_DOCS: dict[str, tuple[str, str]] = {
     "simulation.atol": ("", "Absolute tolerance of the adaptive solver (continuous controller)."),
     "simulation.solver": (
         "",
-        "The diffrax method of the continuous controller: `kencarp5/4/3` (IMEX: implicit "
-        "only in the stiff velocity-error part; the default), `kvaerno5/4/3` (fully "
+        "The method of the continuous controller. `kencarp5-linear` (the default): "
+        "Kennedy & Carpenter's 5th-order IMEX method, implicit only in the stiff "
+        "velocity-error part, which is linear, so each implicit stage is one direct "
+        "linear solve. `kencarp5/4/3`: diffrax's IMEX methods (chord iterations on the "
+        "stage Jacobian; `kencarp5` gives the same results to its iteration tolerance, "
+        "2-3x slower). `kvaerno5/4/3` (fully "
         "implicit), `tsit5`, `dopri8` (explicit, for comparison: limited by stability).",
     ),
     "simulation.max_steps": (

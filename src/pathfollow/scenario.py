@@ -307,8 +307,16 @@ class SimulationSpec(_Strict):
     rtol: Annotated[float, Strict(), Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-8
     atol: PositiveFloat = 1e-10
     solver: Literal[
-        "kencarp5", "kencarp4", "kencarp3", "kvaerno5", "kvaerno4", "kvaerno3", "tsit5", "dopri8"
-    ] = "kencarp5"
+        "kencarp5-linear",
+        "kencarp5",
+        "kencarp4",
+        "kencarp3",
+        "kvaerno5",
+        "kvaerno4",
+        "kvaerno3",
+        "tsit5",
+        "dopri8",
+    ] = "kencarp5-linear"
     # ~400 us a step: 10^7 steps per segment is already over an hour.
     max_steps: StrictInt = Field(200_000, gt=0, le=10_000_000)
     max_samples: StrictInt = Field(100_000_000, gt=0)

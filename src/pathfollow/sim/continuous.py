@@ -1,8 +1,10 @@
 """The continuous controller's closed loop: an IMEX solve in error coordinates, by segments.
 
-The loop state ``x = (q, e_z, u)`` is integrated by diffrax (KenCarp5 by default):
-explicit in the smooth motion, implicit in the stiff velocity-error modes
-(:mod:`pathfollow.sim.fields`). The host cuts the run at the knot times (where ``z_ref``
+The loop state ``x = (q, e_z, u)`` is integrated by diffrax, explicit in the smooth motion,
+implicit in the stiff velocity-error modes (:mod:`pathfollow.sim.fields`); by default with
+KenCarp5's tableau and each implicit stage one direct linear solve
+(:mod:`pathfollow.sim.linear_stiff_imex`), ``"kencarp5"`` being diffrax's own (chord
+iterations on a Jacobian). The host cuts the run at the knot times (where ``z_ref``
 or its derivative is not smooth), at the edges of external forces and at even progress
 cuts; each segment is one call of a compiled solve. Saved states are physical
 ``(q, z, u)``.
@@ -30,14 +32,17 @@ from pathfollow.sim.fields import (
     error_coordinates,
     explicit_part,
     implicit_part,
+    implicit_resolvent,
     physical_coordinates,
 )
+from pathfollow.sim.linear_stiff_imex import LinearStiffKenCarp5, LinearStiffTerm
 from pathfollow.sim.options import ContinuousOptions, SolverSettings
 from pathfollow.sim.plants import ModelPlant, same_kinematics, same_model
 from pathfollow.sim.segments import continuous_solution, run_segments
 from pathfollow.sim.solution import RawSolution
 
 SOLVERS: dict[str, type] = {
+    "kencarp5-linear": LinearStiffKenCarp5,
     "kencarp5": diffrax.KenCarp5,
     "kencarp4": diffrax.KenCarp4,
     "kencarp3": diffrax.KenCarp3,
@@ -48,7 +53,7 @@ SOLVERS: dict[str, type] = {
     "dopri8": diffrax.Dopri8,
 }
 #: Methods that take the closed loop as explicit + implicit parts (diffrax MultiTerm).
-IMEX_SOLVERS: tuple[str, ...] = ("kencarp5", "kencarp4", "kencarp3")
+IMEX_SOLVERS: tuple[str, ...] = ("kencarp5-linear", "kencarp5", "kencarp4", "kencarp3")
 
 
 def make_loop(
@@ -76,6 +81,7 @@ def make_loop(
 # time to build the program, which the persistent cache does not save).
 _explicit_jit = jax.jit(explicit_part)
 _implicit_jit = jax.jit(implicit_part)
+_resolvent_jit = jax.jit(implicit_resolvent)
 
 
 @dataclass(frozen=True)
@@ -126,6 +132,13 @@ def _terms_and_solver(structure: _SolverStructure, tol: jax.Array):
     def both(t, x, args):
         return explicit(t, x, args) + implicit(t, x, args)
 
+    if structure.solver == "kencarp5-linear":
+
+        def resolvent(t, r, c, args):
+            return _resolvent_jit(args[0], t, r, c)
+
+        terms = diffrax.MultiTerm(diffrax.ODETerm(explicit), LinearStiffTerm(implicit, resolvent))
+        return terms, LinearStiffKenCarp5()
     solver_cls = SOLVERS[structure.solver]
     kwargs: dict = {"scan_kind": structure.scan_kind}
     if issubclass(solver_cls, diffrax.AbstractImplicitSolver):

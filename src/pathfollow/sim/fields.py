@@ -278,6 +278,39 @@ def implicit_part(loop: ClosedLoop, t: jax.Array, x: jax.Array) -> jax.Array:
     return mismatched_implicit(loop, t, x)
 
 
+def implicit_resolvent(loop: ClosedLoop, t: jax.Array, r: jax.Array, c: jax.Array) -> jax.Array:
+    """The implicit stage's solution: ``x`` with ``x = r + c implicit_part(loop, t, x)``.
+
+    The stiff part moves ``e_z`` only and is linear in it, ``-A(q)^-1 K e_z`` with
+    ``A = Q*`` and ``K = diag(K_d)`` under the controller's own model, ``A = Q_p`` and
+    ``K = B_p B_m^-1 diag(K_d)`` otherwise; so ``x`` keeps ``r``'s ``q`` and ``u`` and its
+    ``e_z`` solves ``(A + c K) e_z = A r_e``: one Cholesky (symmetric positive definite
+    under the own model) or one LU solve, no iteration.
+
+    Parameters
+    ----------
+    t : jax.Array, shape ()
+    r : jax.Array, shape (n_q + n_z + 1,) or (n_q + n_z + 2,)
+        The stage's known part.
+    c : jax.Array, shape ()
+        ``h gamma`` (step times the method's diagonal coefficient), > 0.
+    """
+    m = loop.controller.model
+    q, r_e, _ = split_state(m, r)
+    kd = jnp.broadcast_to(loop.controller.gains.Kd, r_e.shape)
+    if loop.matched:
+        a = reduced_mass_matrix(m, q)
+        e_z = cholesky_solve(a + c * jnp.diag(kd), mv(a, r_e))
+    else:
+        p = loop.plant.model
+        a = reduced_mass_matrix(p, q)
+        push = reduced_input_matrix(p, q) @ jnp.linalg.solve(
+            reduced_input_matrix(m, q), jnp.diag(kd)
+        )
+        e_z = jnp.linalg.solve(a + c * push, mv(a, r_e))
+    return jnp.concatenate([q, e_z, r[q.size + r_e.size :]])
+
+
 def _snap_to_break(controller: PathFollowingController, u: jax.Array) -> jax.Array:
     """The nearest breakpoint if ``u`` lies within rounding of one, else ``u``."""
     breaks = controller.path.data.breaks

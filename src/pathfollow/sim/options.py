@@ -37,11 +37,14 @@ class SolverSettings:
     rtol, atol : float
         Step-size controller tolerances.
     solver : str
-        A key of :data:`pathfollow.sim.continuous.SOLVERS` (default the IMEX KenCarp5).
+        A key of :data:`pathfollow.sim.continuous.SOLVERS`; the default ``"kencarp5-linear"``
+        is KenCarp5 with each implicit stage one direct linear solve
+        (:mod:`pathfollow.sim.linear_stiff_imex`), ``"kencarp5"`` diffrax's own.
     max_steps : int
         Step budget of each segment.
     newton_rtol, newton_atol : float
-        Tolerances of the implicit stages' chord iteration.
+        Tolerances of the implicit stages' chord iteration (diffrax's implicit methods;
+        ``"kencarp5-linear"`` solves its stages exactly).
     scan_kind : str or None
         How diffrax loops over Runge-Kutta stages; ``"lax"`` traces the vector field once
         (much faster compilation), None unrolls the stages.
@@ -56,7 +59,7 @@ class SolverSettings:
 
     rtol: float = 1e-8
     atol: float = 1e-10
-    solver: str = "kencarp5"
+    solver: str = "kencarp5-linear"
     max_steps: int = 200_000
     newton_rtol: float = 1e-2
     newton_atol: float = 1e-5
