@@ -81,6 +81,7 @@ NAMES: tuple[str, ...] = (
     "paper_k4_warm",
     "paper_k4_mismatch_warm",
     "paper_k4_limits_warm",
+    "stepper_vs_kencarp5",
     "mujoco_sim_per_wall",
     "digital_per_sample",
     "tiago_paper_warm",
@@ -104,6 +105,9 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     "paper_k4_mismatch_warm": (2.0, "x", "<= 2x paper_k4_warm"),
     # Issue 13: actuator limits and the governor evaluate the whole law per stage.
     "paper_k4_limits_warm": (3.0, "x", "<= 3x paper_k4_warm"),
+    # Issue 26: the direct-solve stepper against diffrax's KenCarp5 on the same problem
+    # (the target is set from KenCarp5's own time per step in the same process).
+    "stepper_vs_kencarp5": (None, "us", "< KenCarp5's us/step, error after approach <= 1e-6 m"),
     # Issue 14: reported (no target): simulated seconds per wall second.
     "mujoco_sim_per_wall": (None, "x", "reported: simulated s per wall s"),
     # Issue 18's target; issue 16 asks the chunked, interruptible loop to be no slower.
@@ -665,11 +669,41 @@ def worker_mujoco(args: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def worker_stepper(args: dict[str, Any]) -> dict[str, Any]:
+    """paper-k4's solve under each solver named in ``args["solvers"]``, in this process:
+    steps, warm solve time (best of ``repeats``), error after the approach."""
+    import dataclasses
+
+    from pathfollow.runner import simulate
+
+    base = _setup(args.get("t_end"))
+    out: dict[str, Any] = {"t_end": base.options.t_end, "solvers": {}}
+    for name in args["solvers"]:
+        settings = dataclasses.replace(base.options.solver, solver=name)
+        setup = dataclasses.replace(
+            base, options=dataclasses.replace(base.options, solver=settings)
+        )
+        a = time.perf_counter()
+        first = simulate(setup)
+        entry = {"first_s": time.perf_counter() - a, "solve_s": []}
+        for _ in range(int(args.get("repeats", 2))):
+            entry["solve_s"].append(simulate(setup).summary["wall_time_s"])
+        st = first.summary["solver"]
+        entry["num_steps"] = int(st["num_steps"])
+        entry["num_rejected_steps"] = int(st["num_rejected_steps"])
+        entry["us_per_step"] = 1e6 * min(entry["solve_s"]) / max(1, entry["num_steps"])
+        entry["max_path_error_after_approach"] = first.summary["max_path_error_after_approach"]
+        out["solvers"][name] = entry
+        _emit(out)
+    return out
+
+
 WORKERS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
     "mujoco": worker_mujoco,
     "mass-matrix": worker_mass_matrix,
     "digital": worker_digital,
     "paper-k4": worker_paper_k4,
+    "stepper": worker_stepper,
     "step-api": worker_step_api,
     "geometry": worker_geometry,
     "batch": worker_batch,
@@ -1018,6 +1052,35 @@ def bench_limits(
     """paper-k4-limits (saturating inputs, speed governor) warm, against paper-k4."""
     what = "twice the speed, 21 s; whole law in the explicit part, governor state"
     return _relative_warm("paper_k4_limits_warm", "paper-k4-limits", what, budget, quick, matched)
+
+
+def bench_stepper(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """The default stepper (kencarp5-linear) against diffrax's KenCarp5 on paper-k4."""
+    name = "stepper_vs_kencarp5"
+    solvers = ["kencarp5-linear", "kencarp5"]
+    args = {"t_end": QUICK_T_END if quick else None, "repeats": 1 if quick else 3,
+            "solvers": solvers}  # fmt: skip
+    run, why = run_worker("stepper", args, budget.slice(0.4, 60))
+    if run is None or len(run.get("solvers", {})) < 2:
+        why = why or "the worker did not finish both solvers"
+        return {name: _entry(name, [], why, run or {}, why)}
+    new, old = (run["solvers"][k] for k in solvers)
+
+    def said(label: str, e: dict[str, Any]) -> str:
+        return (
+            f"{label}: {e['num_steps']} steps ({e['num_rejected_steps']} rejected), solve "
+            f"{min(e['solve_s']):.2f} s, {e['us_per_step']:.0f} us/step, max|d-d_d| after "
+            f"approach {e['max_path_error_after_approach']:.2e} m"
+        )
+
+    notes = (
+        f"paper-k4, t_end={run['t_end']} s, solve alone (best of {len(new['solve_s'])}), one "
+        f"process: {said('kencarp5-linear', new)}; {said('kencarp5', old)}; "
+        f"{old['us_per_step'] / new['us_per_step']:.2f}x less per step"
+    )
+    ok = new["max_path_error_after_approach"] <= ACCURACY_AFTER_APPROACH
+    samples = [1e6 * s / max(1, new["num_steps"]) for s in new["solve_s"]]
+    return {name: _entry(name, samples, notes, run, target=old["us_per_step"], extra_ok=ok)}
 
 
 def bench_tiago(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
@@ -1441,6 +1504,8 @@ def main(argv: list[str] | None = None) -> int:
                 got = bench_mismatch(budget, ns.quick, paper)
             elif job == "limits":
                 got = bench_limits(budget, ns.quick, paper)
+            elif job == "stepper_vs_kencarp5":
+                got = bench_stepper(budget, ns.quick)
             elif job == "mujoco_sim_per_wall":
                 got = bench_mujoco(budget, ns.quick)
             elif job == "tiago_paper_warm":
@@ -1548,6 +1613,8 @@ def _plan(wanted: list[str]) -> list[str]:
         plan.append("mismatch")
     if "paper_k4_limits_warm" in wanted:
         plan.append("limits")
+    if "stepper_vs_kencarp5" in wanted:
+        plan.append("stepper_vs_kencarp5")
     if "mujoco_sim_per_wall" in wanted:
         plan.append("mujoco_sim_per_wall")
     plan += [n for n in ("tiago_mass_matrix", "tiago_paper_warm") if n in wanted]
