@@ -70,6 +70,10 @@ class RealTimeController:
     ``"backward-difference"`` mode, so use one instance per control loop and thread.
     """
 
+    #: Inputs a subclass appends after the law's own (and reads in its ``_make_law``): the
+    #: host loop's (:mod:`pathfollow.sim.host_loop`) rides along in the same call.
+    _n_extra: int = 0
+
     def __init__(
         self,
         controller: PathFollowingController,
@@ -106,7 +110,7 @@ class RealTimeController:
         n_state = self._n_q + self._n_z + 1
         # Backward difference: the previous z_ref, a has-previous flag and Ts ride along
         # in the same input vector, so a call is still one buffer in, one buffer out.
-        self._n_in = n_state + 1 + (self._n_z + 2 if self._backward else 0)
+        self._n_in = n_state + 1 + (self._n_z + 2 if self._backward else 0) + self._n_extra
         self._compiled = _compile(self._make_law(), self._n_in, compiler_options)
         self._x = np.zeros(self._n_in)
         self._last = np.zeros(3 * self._n_z)
@@ -169,7 +173,7 @@ class RealTimeController:
         """Forget the previous sample: the next backward-difference call uses ``zdot_ref = 0``."""
         self._x[:] = 0.0
         if self._backward:
-            self._x[-1] = self._sample_time
+            self._x[self._n_in - self._n_extra - 1] = self._sample_time
 
     def step(self, q: np.ndarray, z: np.ndarray, u: float, t: float) -> np.ndarray:
         """Torques for the state ``(q, z)`` at path parameter ``u`` and time ``t``.

@@ -8,9 +8,19 @@ the plant advances by ``Ts``, and advance the controller's own path parameter. A
 engine plugs in through :class:`~pathfollow.sim.plants.HostPlant`; :class:`RK4HostPlant`
 is the reduced model behind that interface, which makes the host loop testable against
 the compiled one. Signals are handled between samples.
+
+Per sample the loop makes one compiled call: the law, with the loop's own two numbers
+beside it (:class:`_LoopLaw`: the path parameter after the sample and the path error
+checked at a saved sample), each behind an optimization barrier so that the law is
+compiled, and rounds, as the :class:`RealTimeController` alone does. It is built once
+per controller, sample time and mode in a process (:func:`_loop_functions`): a second
+run with the same controller does not trace it again.
 """
 
 from __future__ import annotations
+
+import threading
+from collections import OrderedDict
 
 import equinox as eqx
 import jax
@@ -41,22 +51,147 @@ def _rk4_steps(model, q, z, tau, force, h, n):
 
 # Module-level and taking their pytrees as arguments, so that every run reuses one
 # compilation of each (a lambda closing over the controller would compile per run).
-@eqx.filter_jit
-def _path_error(controller: PathFollowingController, q, u, t) -> jax.Array:
+def _path_error_body(controller: PathFollowingController, q, u, t) -> jax.Array:
     proj = controller.z_ref(q, u, t)[1][0]
     return jnp.linalg.norm(proj.d - controller.reference.d_des(t))
 
 
-@eqx.filter_jit
-def _advance(reference, u, t, h, n: int) -> jax.Array:
+def _advance_body(reference, u, t, h, n: int) -> jax.Array:
     """``u`` after ``n`` sub-steps of ``h`` from ``t`` at the rate held over each (as the
-    compiled digital loop's frozen-time RK4 advances it); one dispatch per sample."""
-    return jax.lax.fori_loop(0, n, lambda i, uu: uu + h * reference.udot(t + i * h), u)
+    compiled digital loop's frozen-time RK4 advances it). Unrolled: the same operations
+    in the same order, without an XLA loop (whose iterations are dispatched one by one)."""
+    body = lambda i, uu: uu + h * reference.udot(t + i * h)  # noqa: E731
+    return jax.lax.fori_loop(0, n, body, u, unroll=True)
+
+
+@eqx.filter_jit
+def _path_error(controller: PathFollowingController, q, u, t) -> jax.Array:
+    """The path error the loop checks, for a state ``(q, u)`` at ``t`` (np.float64 ``u`` and
+    ``t``: filter_jit holds Python floats static)."""
+    return _path_error_body(controller, q, u, t)
 
 
 @eqx.filter_jit
 def _noise(noise: SensorNoise, k: jax.Array) -> tuple[jax.Array, jax.Array]:
     return noise.sample(k)
+
+
+class _LoopLaw(RealTimeController):
+    """:class:`RealTimeController` whose call also gives the loop's path parameter and path
+    error: :meth:`sample`.
+
+    The extra inputs ``(q, u, t, h, t_out, reference arrays)`` follow the law's own in the
+    input vector; the outputs ``(u after the sample, path error of (q, u) at t_out)``
+    follow ``(tau, z_ref, zdot_ref)``. Optimization barriers keep the three apart, so the
+    law's part is the same program as :class:`RealTimeController`'s and gives the same
+    bits (checked over paper-k4-mujoco's run). The reference's float arrays are inputs
+    (as :func:`_advance` under ``filter_jit`` had them), so the path parameter's
+    arithmetic is not folded with them as constants.
+    """
+
+    def __init__(self, controller: PathFollowingController, zdot_ref: str, ts: float, n: int):
+        self._substeps = int(n)
+        dyn, static = eqx.partition(controller.reference, eqx.is_array)
+        leaves, treedef = jax.tree_util.tree_flatten(dyn)
+        self._ref_parts = (leaves, treedef, static)
+        self._ref_packed = [
+            i for i, a in enumerate(leaves) if jnp.asarray(a).dtype == jnp.float64
+        ]  # the others stay constants
+        self._ref_values = np.concatenate(
+            [np.ravel(np.asarray(leaves[i], dtype=float)) for i in self._ref_packed] or [[]]
+        )
+        n_q = int(controller.model.n_q)
+        self._n_extra = n_q + 4 + self._ref_values.size
+        super().__init__(controller, zdot_ref, ts)
+
+    def _make_law(self):
+        law = super()._make_law()
+        c, n = self._controller, self._substeps
+        n_q, n_law = self._n_q, self._n_in - self._n_extra
+        leaves, treedef, static = self._ref_parts
+        sizes = [int(np.size(leaves[i])) for i in self._ref_packed]
+        shapes = [np.shape(leaves[i]) for i in self._ref_packed]
+        barrier = jax.lax.optimization_barrier
+
+        def merged(x: jax.Array) -> jax.Array:
+            out = barrier(law(barrier(x[:n_law])))
+            e = barrier(x[n_law:])
+            q, u, t, h, t_out = e[:n_q], e[n_q], e[n_q + 1], e[n_q + 2], e[n_q + 3]
+            arrays, at = list(leaves), n_q + 4
+            for i, size, shape in zip(self._ref_packed, sizes, shapes, strict=True):
+                arrays[i] = e[at : at + size].reshape(shape)
+                at += size
+            reference = eqx.combine(jax.tree_util.tree_unflatten(treedef, arrays), static)
+            u_next = _advance_body(reference, u, t, h, n)
+            err = _path_error_body(c, q, u, t_out)
+            return jnp.concatenate([out, jnp.stack([u_next, err])])
+
+        return merged
+
+    @property
+    def zdot_ref(self) -> np.ndarray:
+        """``zdot_ref`` used by the last call, shape (n_z,) (not the extra outputs)."""
+        n_z = self._n_z
+        return self._last[2 * n_z : 3 * n_z].copy()
+
+    def reset(self) -> None:
+        super().reset()
+        self._x[self._n_in - self._ref_values.size :] = self._ref_values
+
+    def sample(self, q_seen, z_seen, q, u, t, h, t_out) -> tuple[np.ndarray, np.float64, float]:
+        """Torques for the measured ``(q_seen, z_seen)`` (as :meth:`step`), ``u`` after the
+        sample from ``t`` in sub-steps of ``h``, and the path error of the true ``(q, u)``
+        at ``t_out``."""
+        x, b = self._x, self._n_in - self._n_extra
+        n_q = self._n_q
+        x[b : b + n_q] = q
+        x[b + n_q : b + n_q + 4] = (u, t, h, t_out)
+        tau = self.step(q_seen, z_seen, u, t)
+        last, m = self._last, 3 * self._n_z
+        return tau, last[m], float(last[m + 1])
+
+
+class _LoopFunctions:
+    """The host loop's compiled law for one controller, sample time, mode and sub-steps."""
+
+    def __init__(self, controller: PathFollowingController, zdot_ref: str, ts: float, n: int):
+        self.controller = controller
+        self.law = _LoopLaw(controller, zdot_ref, ts, n)
+        self.busy = False
+
+
+#: The last few controllers' laws, ``(id(controller), mode, Ts, sub-steps) -> them``; each
+#: holds its controller (so the id stays its own).
+_LOOP_FUNCTIONS: OrderedDict[tuple[int, str, float, int], _LoopFunctions] = OrderedDict()
+_LOOP_CACHE_SIZE = 4
+_LOOP_LOCK = threading.Lock()
+
+
+def _loop_functions(
+    controller: PathFollowingController, zdot_ref: str, ts: float, n: int
+) -> _LoopFunctions:
+    """The compiled law for ``controller``, built on its first run in this process.
+
+    The last :data:`_LOOP_CACHE_SIZE` are kept. A run takes them for itself: a second run
+    on another thread at the same time builds its own (the law keeps the previous
+    sample's ``z_ref`` in backward-difference mode).
+    """
+    key = (id(controller), zdot_ref, float(ts), int(n))
+    with _LOOP_LOCK:
+        fns = _LOOP_FUNCTIONS.get(key)
+        if fns is not None and fns.controller is controller and not fns.busy:
+            fns.busy = True
+            _LOOP_FUNCTIONS.move_to_end(key)
+            return fns
+    fresh = _LoopFunctions(controller, zdot_ref, ts, n)
+    fresh.busy = True
+    with _LOOP_LOCK:
+        held = _LOOP_FUNCTIONS.get(key)
+        if held is None or held.controller is not controller:
+            _LOOP_FUNCTIONS[key] = fresh
+            while len(_LOOP_FUNCTIONS) > _LOOP_CACHE_SIZE:
+                _LOOP_FUNCTIONS.popitem(last=False)
+    return fresh
 
 
 class RK4HostPlant:
@@ -125,15 +260,33 @@ def simulate_host(
         Measurement noise and external generalized forces (default none).
     """
     ts_ctrl = float(options.sample_time)
+    substeps = options.substeps()
+    fns = _loop_functions(controller, options.zdot_ref, ts_ctrl, substeps)
+    try:
+        return _run(plant, controller, fns, q0, z0, u0, options, noise, forces)
+    finally:
+        fns.busy = False
+
+
+def _run(
+    plant: HostPlant,
+    controller: PathFollowingController,
+    fns: _LoopFunctions,
+    q0: np.ndarray,
+    z0: np.ndarray,
+    u0: float,
+    options: DigitalOptions,
+    noise: SensorNoise | None,
+    forces: ForceSchedule | None,
+) -> RawSolution:
+    ts_ctrl = float(options.sample_time)
     per_out = options.samples_per_output()
     ts = options.output_times()
     n_q, n_z = controller.model.n_q, controller.model.n_z
-    law = RealTimeController(controller, options.zdot_ref, ts_ctrl)
-    ref = controller.reference
+    law = fns.law
+    law.reset()
     noisy = noise is not None and noise.active
     plant.reset(q0, z0)
-    # np.float64, never a Python float, wherever a compiled function takes it: filter_jit
-    # holds Python floats static, which would compile _path_error and _advance once per value.
     u = np.float64(u0)
     pending = [np.zeros(n_z)] * options.delay_samples
     ys = np.full((ts.size, n_q + n_z + 1), np.nan)
@@ -145,22 +298,30 @@ def simulate_host(
     status, t_fail = "completed", None
     report(0.0)
     k = 0
+    failed = False
     try:
         for j in range(ts.size):
             q, z = plant.state()
-            ys[j] = np.concatenate([q, z, [u]])
-            bad = not np.all(np.isfinite(ys[j]))
-            if bad or float(_path_error(controller, q, u, ts[j])) >= options.max_path_error:
+            y = ys[j]
+            y[:n_q], y[n_q:-1], y[-1] = q, z, u
+            if not np.isfinite(y).all():
                 ys[j] = np.nan
                 status, t_fail = "diverged", float(ts[j])
                 break
-            for _ in range(per_out):
+            for i in range(per_out):
                 t = k * ts_ctrl
-                q, z = plant.state()
+                if i > 0:
+                    q, z = plant.state()
+                q_seen, z_seen = q, z
                 if noisy:
                     dq, dz = _noise(noise, jnp.asarray(k))
-                    q, z = q + np.asarray(dq), z + np.asarray(dz)
-                tau = law.step(q, z, u, t)
+                    q_seen, z_seen = q + np.asarray(dq), z + np.asarray(dz)
+                # The law, u after this sample, and the path error at ts[j] (checked at
+                # the interval's first sample, before its torques are used).
+                tau, u_next, err = law.sample(q_seen, z_seen, q, u, t, h, ts[j])
+                if i == 0 and err >= options.max_path_error:
+                    failed = True
+                    break
                 if pending:
                     pending.append(tau)
                     tau = pending.pop(0)
@@ -170,8 +331,12 @@ def simulate_host(
                 f = forces.active(t + 0.5 * ts_ctrl) if forces is not None else None
                 plant.step(tau, ts_ctrl, f)
                 # The controller's clock, integrated as the compiled loop does.
-                u = np.float64(_advance(ref, u, np.float64(t), np.float64(h), substeps))
+                u = u_next
                 k += 1
+            if failed:
+                ys[j] = np.nan
+                status, t_fail = "diverged", float(ts[j])
+                break
             taus[j], zrds[j] = tau, law.zdot_ref
             if j % max(1, ts.size // 100) == 0:
                 report(j / ts.size)

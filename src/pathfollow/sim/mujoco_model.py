@@ -27,6 +27,11 @@ mechanism. Two things the model does not have must be given to MuJoCo:
   model with that spin as its armature is the exact counterpart; without it the
   difference is ~1e-3 of ``Q*`` for the default.
 
+The model also carries read-only sensors (:data:`BASE_POS_SENSOR`,
+:data:`BASE_AXIS_SENSORS`, :data:`WHEEL_POS_SENSORS`, :data:`WHEEL_CONTACT_SENSORS`): MuJoCo
+evaluates them inside each step, so the plant's per-step records need no Python between
+steps (a :mod:`mujoco.rollout` returns them); they change nothing in the dynamics.
+
 Supported descriptions: the reference robot (:class:`~pathfollow.robot.UnicycleRPR`, and
 its closed form) and URDF robots
 (:class:`~pathfollow.robot.urdf_robot.UrdfMobileManipulator`), each with or without a
@@ -63,6 +68,13 @@ BASE_BODY = "platform"
 FLOOR_GEOM = "floor"
 WHEEL_JOINTS = ("wheel_right", "wheel_left")
 WHEEL_GEOMS = ("wheel_right_geom", "wheel_left_geom")
+#: Sensors the plant's contact records are read from, evaluated by MuJoCo inside each step:
+#: the base frame's origin and axes (its rotation's columns), each wheel body's origin
+#: (on the axle), and each wheel's contacts with the floor (their number and forces).
+BASE_POS_SENSOR = "platform_pos"
+BASE_AXIS_SENSORS = ("platform_xaxis", "platform_yaxis", "platform_zaxis")
+WHEEL_POS_SENSORS = ("wheel_right_pos", "wheel_left_pos")
+WHEEL_CONTACT_SENSORS = ("wheel_right_contact", "wheel_left_contact")
 
 
 @dataclass(frozen=True)
@@ -508,6 +520,53 @@ class MujocoBuild:
     wheel_inertia: tuple[float, float] = (0.0, 0.0)
 
 
+def wheel_contact_slots(settings: MujocoSettings) -> int:
+    """Contacts each wheel's contact sensor holds: the most a wheel geom can have with the
+    floor (a sphere touches a plane at one point, a cylinder at up to four)."""
+    return 1 if settings.wheel_contact == "point" else 4
+
+
+def _add_record_sensors(spec: mujoco.MjSpec, st: MujocoSettings) -> None:
+    """The sensors of :data:`BASE_POS_SENSOR`, :data:`BASE_AXIS_SENSORS`,
+    :data:`WHEEL_POS_SENSORS` and :data:`WHEEL_CONTACT_SENSORS`.
+
+    MuJoCo evaluates them in each step's forward pass (the state the step starts from),
+    so a rollout returns them per step with no Python in between. They only read the
+    simulation: the dynamics are the same with or without them.
+    """
+    frames = [
+        (BASE_POS_SENSOR, mujoco.mjtSensor.mjSENS_FRAMEPOS, BASE_BODY),
+        (BASE_AXIS_SENSORS[0], mujoco.mjtSensor.mjSENS_FRAMEXAXIS, BASE_BODY),
+        (BASE_AXIS_SENSORS[1], mujoco.mjtSensor.mjSENS_FRAMEYAXIS, BASE_BODY),
+        (BASE_AXIS_SENSORS[2], mujoco.mjtSensor.mjSENS_FRAMEZAXIS, BASE_BODY),
+    ]
+    frames += [
+        (name, mujoco.mjtSensor.mjSENS_FRAMEPOS, joint + "_link")
+        for name, joint in zip(WHEEL_POS_SENSORS, WHEEL_JOINTS, strict=True)
+    ]
+    for name, kind, body in frames:
+        sensor = spec.add_sensor()
+        sensor.name = name
+        sensor.type = kind
+        sensor.objtype = mujoco.mjtObj.mjOBJ_XBODY  # the body's frame, not its inertial one
+        sensor.objname = body
+    # Contact sensor: intprm = (data fields as bits, reduction, slots); per slot "found"
+    # (how many contacts match) and "force" (in the contact's frame, the normal first, as
+    # mj_contactForce gives it); no reduction: the matching contacts in MuJoCo's order.
+    fields = (1 << mujoco.mjtConDataField.mjCONDATA_FOUND.value) | (
+        1 << mujoco.mjtConDataField.mjCONDATA_FORCE.value
+    )
+    for name, geom in zip(WHEEL_CONTACT_SENSORS, WHEEL_GEOMS, strict=True):
+        sensor = spec.add_sensor()
+        sensor.name = name
+        sensor.type = mujoco.mjtSensor.mjSENS_CONTACT
+        sensor.objtype = mujoco.mjtObj.mjOBJ_GEOM
+        sensor.objname = geom
+        sensor.reftype = mujoco.mjtObj.mjOBJ_GEOM
+        sensor.refname = FLOOR_GEOM
+        sensor.intprm = np.array([fields, 0, wheel_contact_slots(st)])
+
+
 def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None) -> MujocoBuild:
     """Build the MuJoCo model of ``model`` (see the module docstring).
 
@@ -689,6 +748,7 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
             act.ctrlrange = np.array([-limit, limit])
         actuators.append(act.name)
 
+    _add_record_sensors(spec, st)
     compiled = spec.compile()
     return MujocoBuild(
         spec=spec,

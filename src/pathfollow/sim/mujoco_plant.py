@@ -17,6 +17,19 @@ What the reduced model rules out is measured at every MuJoCo step and kept
 (:meth:`MujocoPlant.records`): the lateral and longitudinal slip velocity of each wheel's
 contact point, the base's roll, pitch and height, and each wheel's normal force (zero
 when it has lifted off the floor).
+
+No Python runs per MuJoCo step: a :meth:`MujocoPlant.step` call makes all its MuJoCo
+steps in one :mod:`mujoco.rollout` call (``mujoco.mj_step(..., nstep)`` without the
+records), which returns the state after each step and the model's record sensors
+(:data:`~pathfollow.sim.mujoco_model.WHEEL_CONTACT_SENSORS` and the frame sensors beside
+it) as evaluated inside it; :meth:`MujocoPlant.records` turns those arrays into the
+records, vectorized, when asked. The records stay one row per MuJoCo step. The steps are
+MuJoCo's own, bit for bit the same as ``mj_step`` called once per step, and so are the
+records (the slip velocities to rounding, ~1e-16 m/s): each row takes the base's
+rotation, the wheel centres and the contact forces from the step's forward pass (the
+state it started from), the velocities, time and height from the state after it. With
+``integrator = "RK4"`` that forward pass is the step's first stage, where the per-step
+reading of ``mjData`` used to see its last (a difference of order one step).
 """
 
 from __future__ import annotations
@@ -26,18 +39,28 @@ import math
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from pathfollow.errors import InputError
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.sim.mujoco_model import (
+    BASE_AXIS_SENSORS,
     BASE_BODY,
-    FLOOR_GEOM,
-    WHEEL_GEOMS,
+    BASE_POS_SENSOR,
+    WHEEL_CONTACT_SENSORS,
     WHEEL_JOINTS,
+    WHEEL_POS_SENSORS,
     MujocoBuild,
     MujocoSettings,
     mujoco_spec,
+    wheel_contact_slots,
 )
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+#: What a rollout sets before each of its steps: the held inputs and generalized forces
+#: (it would clear them otherwise).
+_CONTROLS = mujoco.mjtState.mjSTATE_CTRL.value | mujoco.mjtState.mjSTATE_QFRC_APPLIED.value
+_BADQACC = mujoco.mjtWarning.mjWARN_BADQACC
 
 #: The arrays of :meth:`MujocoPlant.records`, with their units.
 RECORD_UNITS: dict[str, str] = {
@@ -49,14 +72,6 @@ RECORD_UNITS: dict[str, str] = {
     "pitch": "rad",
     "base_height": "m",
 }
-
-
-def _yaw_roll_pitch(rot: np.ndarray) -> tuple[float, float, float]:
-    """ZYX angles of a rotation (3, 3): ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    yaw = math.atan2(rot[1, 0], rot[0, 0])
-    pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
-    roll = math.atan2(rot[2, 1], rot[2, 2])
-    return yaw, roll, pitch
 
 
 class MujocoPlant:
@@ -118,14 +133,44 @@ class MujocoPlant:
         self._wheel_qvel = np.array([d for _, d in wheels])
         self._arm_qpos = np.array([p for p, _ in arm], dtype=int)
         self._arm_qvel = np.array([d for _, d in arm], dtype=int)
-        self._wheel_bodies = [
-            int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)])
-            for n in WHEEL_JOINTS
-        ]
-        self._wheel_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in WHEEL_GEOMS]
-        self._floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, FLOOR_GEOM)
+        # state()'s gathers: q = qpos[x, y, -, arm] (theta set after), z = qvel[wheels, arm].
+        a = self._base_qpos
+        self._q_index = np.concatenate([[a, a + 1, a], self._arm_qpos]).astype(int)
+        self._z_index = np.concatenate([self._wheel_qvel, self._arm_qvel]).astype(int)
         self._radius = self.build.tree.wheel_radius
         self._signs = np.array(self.build.tree.wheel_signs)
+        # The hinge axes as MuJoCo has them (normalized at compile): +-y of the wheel body.
+        hinges = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in WHEEL_JOINTS]
+        self._axis_signs = np.array([m.jnt_axis[j][1] for j in hinges])
+
+        def sensor(name: str) -> int:
+            return int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+
+        self._sens_base = sensor(BASE_POS_SENSOR)
+        self._sens_axes = [sensor(n) for n in BASE_AXIS_SENSORS]
+        self._sens_wheels = [sensor(n) for n in WHEEL_POS_SENSORS]
+        self._sens_contacts = [sensor(n) for n in WHEEL_CONTACT_SENSORS]
+        self._slots = wheel_contact_slots(self.settings)
+        # The rollout's state vector (MuJoCo's mjSTATE_FULLPHYSICS: time, qpos, qvel, ...):
+        # the columns of it the records keep (time, base height, base and wheel rates).
+        self._nstate = mujoco.mj_stateSize(m, _FULL)
+        v = self._base_dof
+        self._state_cols = np.concatenate(
+            [
+                [0, 1 + self._base_qpos + 2],
+                1 + m.nq + np.arange(v, v + 6),
+                1 + m.nq + self._wheel_qvel,
+            ]
+        )
+        self._rollout = rollout.Rollout(nthread=0)
+        self._models, self._datas = [m], [self.data]
+        self._steps: dict[tuple[float, float], int] = {}  # per (dt, timestep), once checked
+        # Held: indexing d.warning builds a new wrapper each time (iterating it, ~0.1 ms).
+        self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
+        self._state0 = np.zeros((1, self._nstate))
+        self._warm0 = np.zeros((1, m.nv))
+        self._control = np.zeros((1, 0, mujoco.mj_stateSize(m, _CONTROLS)))
+        self._scratch = np.zeros((1, 0, self._nstate))
         self._actuators = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in self.build.actuators]
         )
@@ -145,9 +190,11 @@ class MujocoPlant:
             )
         self._theta = 0.0
         self.unstable_at: float | None = None
-        self._jacp = np.zeros((3, m.nv))
-        self._force6 = np.zeros(6)
-        self._rows: list[np.ndarray] = []
+        # Per MuJoCo step since reset, rows [0, _n): the kept state columns (after the
+        # step) and the sensors (evaluated in the step). Grown by doubling.
+        self._n = 0
+        self._st = np.zeros((0, self._state_cols.size))
+        self._sd = np.zeros((0, m.nsensordata))
         # (time, qpos) at the start and after every step call: enough to redraw the run
         # (MuJoCo's own renderer, pathfollow.viz.mujoco_render) at a few floats per sample.
         self._qpos_t: list[float] = []
@@ -186,7 +233,7 @@ class MujocoPlant:
         d.qvel[self._wheel_qvel] = z0[:n_eta]
         d.qvel[self._arm_qvel] = z0[n_eta:]
         self._theta = float(theta)
-        self._rows = []
+        self._n = 0
         self.unstable_at = None
         d.qpos[a + 2] = self._rest_height()
         mujoco.mj_forward(m, d)
@@ -234,14 +281,14 @@ class MujocoPlant:
         if self.unstable_at is not None:
             return np.full(self.n_q, np.nan), np.full(self.n_z, np.nan)
         d = self.data
-        a = self._base_qpos
-        yaw, _, _ = _yaw_roll_pitch(d.xmat[self._base_body].reshape(3, 3))
+        rot = d.xmat[self._base_body]  # (9,): row-major R
+        yaw = math.atan2(rot[3], rot[0])  # R = Rz(yaw) Ry(pitch) Rx(roll)
         # Continue theta across +-pi: the yaw closest to the last one read.
         theta = yaw + 2.0 * math.pi * round((self._theta - yaw) / (2.0 * math.pi))
         self._theta = theta
-        q = np.concatenate([[d.qpos[a], d.qpos[a + 1], theta], d.qpos[self._arm_qpos]])
-        z = np.concatenate([d.qvel[self._wheel_qvel], d.qvel[self._arm_qvel]])
-        return q, z
+        q = d.qpos[self._q_index]  # x, y, (theta), q_m
+        q[2] = theta
+        return q, d.qvel[self._z_index]
 
     def step(self, tau: np.ndarray, dt: float, force: np.ndarray | None = None) -> None:
         """Advance by ``dt`` with the inputs ``tau`` held (zero-order hold).
@@ -263,13 +310,16 @@ class MujocoPlant:
         """
         m, d = self.model, self.data
         h = m.opt.timestep
-        n = round(dt / h)
-        if n < 1 or abs(n * h - dt) > 1e-9 * dt:
-            raise InputError(
-                "plant.timestep",
-                f"= {h:g} s must divide the controller's sample time {dt:g} s (a whole "
-                "number of MuJoCo steps per sample)",
-            )
+        n = self._steps.get((dt, h))
+        if n is None:
+            n = round(dt / h)
+            if n < 1 or abs(n * h - dt) > 1e-9 * dt:
+                raise InputError(
+                    "plant.timestep",
+                    f"= {h:g} s must divide the controller's sample time {dt:g} s (a whole "
+                    "number of MuJoCo steps per sample)",
+                )
+            self._steps[dt, h] = n
         d.ctrl[self._actuators] = np.asarray(tau, dtype=float)
         d.qfrc_applied[:] = 0.0
         if force is not None:
@@ -282,7 +332,65 @@ class MujocoPlant:
             d.qfrc_applied[self._arm_qvel] = f[3:]
         if self.unstable_at is not None:
             return
-        bad = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        if not self._advance(n):
+            return
+        if force is not None:
+            # The torque was turned into the body frame at the start of the interval.
+            d.qfrc_applied[:] = 0.0
+        self._keep_qpos()
+
+    # -- the MuJoCo steps of one call, without Python between them -------------------------
+    def _advance(self, n: int) -> bool:
+        """``n`` MuJoCo steps under the inputs set in ``data``; False if they went unstable.
+
+        With records: one rollout, whose per-step states and sensors are kept. Without:
+        ``mj_step`` with ``nstep = n``. MuJoCo warns on non-finite accelerations and
+        resets its data; a rollout stops at any warning. Either way the steps are made
+        again from the saved start, one by one, to find the step (rare: a run ends there).
+        """
+        m, d = self.model, self.data
+        state0, warm0 = self._state0, self._warm0
+        mujoco.mj_getState(m, d, state0[0], _FULL)
+        warm0[0] = d.qacc_warmstart
+        if self._control.shape[1] != n:
+            self._control = np.zeros((1, n, self._control.shape[2]))
+            self._scratch = np.zeros((1, n, self._nstate))
+        control = self._control
+        mujoco.mj_getState(m, d, control[0, 0], _CONTROLS)
+        if not self.record:
+            mujoco.mj_step(m, d, n)
+            if not self._warnings[_BADQACC].number:
+                return True
+            return self._one_by_one(n)
+        if n > 1:
+            control[0, 1:] = control[0, 0]
+        k = self._n
+        if k + n > self._st.shape[0]:
+            self._reserve(k + n)
+        states = self._scratch
+        self._rollout.rollout_.rollout(
+            self._models, self._datas, n, _CONTROLS, state0, warm0, control, states,
+            self._sd[None, k : k + n],
+        )  # fmt: skip
+        for w in self._warnings:
+            if w.number:
+                return self._one_by_one(n)
+        self._st[k : k + n] = states[0][:, self._state_cols]
+        self._n = k + n
+        return True
+
+    def _one_by_one(self, n: int) -> bool:
+        """The ``n`` steps again from the saved start, one ``mj_step`` each, stopping at the
+        first with non-finite accelerations (then False, :attr:`unstable_at` its time)."""
+        m, d = self.model, self.data
+        # MuJoCo's reset has cleared the inputs too.
+        mujoco.mj_setState(m, d, self._state0[0], _FULL)
+        mujoco.mj_setState(m, d, self._control[0, 0], _CONTROLS)
+        d.qacc_warmstart[:] = self._warm0[0]
+        for w in self._warnings:
+            w.number = 0
+        bad = self._warnings[_BADQACC]
+        row = np.zeros(self._nstate)
         for _ in range(n):
             t = d.time
             mujoco.mj_step(m, d)
@@ -290,48 +398,73 @@ class MujocoPlant:
                 # MuJoCo has reset the data to its initial state (the robot back at the
                 # origin, a plausible state): keep the time and report the state as lost.
                 self.unstable_at = float(t)
-                return
+                return False
             if self.record:
-                self._rows.append(self._measure())
-        if force is not None:
-            # The torque was turned into the body frame at the start of the interval.
-            d.qfrc_applied[:] = 0.0
-        self._keep_qpos()
+                mujoco.mj_getState(m, d, row, _FULL)
+                self._reserve(self._n + 1)
+                self._st[self._n] = row[self._state_cols]
+                self._sd[self._n] = d.sensordata
+                self._n += 1
+        return True
+
+    def _reserve(self, rows: int) -> None:
+        if rows > self._st.shape[0]:
+            size = max(rows, 2 * self._st.shape[0], 4096)
+            for name in ("_st", "_sd"):
+                old = getattr(self, name)
+                grown = np.zeros((size, old.shape[1]))
+                grown[: self._n] = old[: self._n]
+                setattr(self, name, grown)
 
     # -- what the non-holonomic model ignores -----------------------------------------------
     def _measure(self) -> np.ndarray:
-        """One row: t, lateral slip (2), longitudinal slip (2), normal force (2), roll, pitch,
-        base height."""
-        m, d = self.model, self.data
-        rot = d.xmat[self._base_body].reshape(3, 3)
-        _, roll, pitch = _yaw_roll_pitch(rot)
+        """The records as rows (N, 10): t, lateral slip (2), longitudinal slip (2), normal
+        force (2), roll, pitch, base height; vectorized over the kept steps.
+
+        Per step, as MuJoCo's step computed them: the base's rotation and the wheel
+        centres at the state the step started from (its kinematics, the frame sensors),
+        the contact forces it applied (contact sensors), and the velocities, time and
+        height after it (the rollout's state).
+        """
+        n = self._n
+        st, sd = self._st[:n], self._sd[:n]
+        rot = np.stack([sd[:, a : a + 3] for a in self._sens_axes], axis=2)  # (n, 3, 3)
+        roll = np.arctan2(rot[:, 2, 1], rot[:, 2, 2])
+        pitch = np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0))
+        base = sd[:, self._sens_base : self._sens_base + 3]
+        v_lin, w_body, wheel_rates = st[:, 2:5], st[:, 5:8], st[:, 8:10]
+        omega = np.einsum("nij,nj->ni", rot, w_body)  # the free joint's rate, in the world
+        axle = rot[:, :, 1]
         ez = np.array([0.0, 0.0, 1.0])
-        lateral, longitudinal = np.zeros(2), np.zeros(2)
-        for i, body in enumerate(self._wheel_bodies):
-            axle = rot[:, 1]
-            centre = d.xpos[body]
+        down = -ez + axle[:, 2:3] * axle
+        side = axle - axle[:, 2:3] * ez
+        side /= np.linalg.norm(side, axis=1, keepdims=True)
+        ahead = np.cross(side, ez)
+        lateral, longitudinal, normal = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+        for i in range(2):
+            centre = sd[:, self._sens_wheels[i] : self._sens_wheels[i] + 3]
             # The wheel's lowest rim point: straight down within the wheel's plane.
-            down = -ez + (ez @ axle) * axle
-            point = centre + self._radius * down / np.linalg.norm(down)
-            mujoco.mj_jac(m, d, self._jacp, None, point, body)
-            vel = self._jacp @ d.qvel
-            side = axle - (axle @ ez) * ez
-            side /= np.linalg.norm(side)
-            ahead = np.cross(side, ez)
-            lateral[i], longitudinal[i] = vel @ side, vel @ ahead
-        normal = np.zeros(2)
-        geoms = d.contact.geom[: d.ncon]
-        for c in range(d.ncon):
-            g1, g2 = geoms[c]
-            for i, wg in enumerate(self._wheel_geoms):
-                if {g1, g2} == {wg, self._floor}:
-                    mujoco.mj_contactForce(m, d, c, self._force6)
-                    normal[i] += self._force6[0]
-        height = d.qpos[self._base_qpos + 2]
-        return np.concatenate([[d.time], lateral, longitudinal, normal, [roll, pitch, height]])
+            rim = self._radius * down / np.linalg.norm(down, axis=1, keepdims=True)
+            point = centre + rim
+            # Its velocity as a point of the wheel body (what mj_jac's Jacobian gives):
+            # the free joint's, then the wheel's spin about its axle.
+            spin = (self._axis_signs[i] * wheel_rates[:, i])[:, None] * np.cross(axle, rim)
+            vel = v_lin + np.cross(omega, point - base) + spin
+            lateral[:, i] = np.einsum("ni,ni->n", vel, side)
+            longitudinal[:, i] = np.einsum("ni,ni->n", vel, ahead)
+            # Per slot: the number of matching contacts, then the force in the contact
+            # frame (normal first); the slots past that number are empty.
+            a = self._sens_contacts[i]
+            slots = sd[:, a : a + 4 * self._slots].reshape(n, self._slots, 4)
+            used = np.arange(self._slots)[None, :] < slots[:, :1, 0]
+            normal[:, i] = np.where(used, slots[:, :, 1], 0.0).sum(axis=1)
+        return np.column_stack([st[:, 0], lateral, longitudinal, normal, roll, pitch, st[:, 1]])
 
     def records(self) -> dict[str, np.ndarray]:
         """The per-step measurements since :meth:`reset` (units in :data:`RECORD_UNITS`).
+
+        One row per MuJoCo step (not thinned), computed here, vectorized, from what the
+        rollouts kept (see the module docstring for which state each quantity is of).
 
         Returns
         -------
@@ -342,7 +475,7 @@ class MujocoPlant:
             lifted off; ``roll``, ``pitch`` (N,): tilt of the base; ``base_height`` (N,):
             of the platform frame (0 on a rigid floor; the contacts' softness sinks it).
         """
-        rows = np.array(self._rows).reshape(-1, 10)
+        rows = self._measure()
         return {
             "t": rows[:, 0],
             "slip_lateral": rows[:, 1:3],
