@@ -47,7 +47,7 @@ def test_run_writes_the_results_contract(tmp_path, capsys):
     )
     assert tomllib.loads(scenario.read_text())["simulation"]["t_end"] == 0.25
     out = tmp_path / "out"
-    code = _run(["run", str(scenario), "--out", str(out)])
+    code = _run(["run", str(scenario), "--out", str(out), "--csv"])
     assert code == 0
     # stderr is not a terminal here: no bar, but progress lines up to the end of the run.
     progress = [ln for ln in capsys.readouterr().err.splitlines() if "s simulated" in ln]

@@ -871,8 +871,13 @@ def write_results(
     out_dir: str | os.PathLike[str],
     figures: bool = True,
     animation: bool = True,
+    csv: bool = False,
 ) -> list[Path]:
     """Write the result folder (docs/results.md); ``summary.json`` last, every file atomically.
+
+    ``figures``, ``animation`` and ``csv`` add the PNG figures, ``animation.gif`` and
+    ``trajectory.csv`` (the trajectory as text: about 1 s per 40 000 samples, hence
+    asked for) to ``trajectory.npz`` and ``summary.json``.
 
     Each file is written to a temporary name beside it and renamed into place, so an
     interrupted run (exception, Ctrl-C, SIGKILL) leaves every file either as it was or
@@ -893,11 +898,12 @@ def write_results(
         out.mkdir(parents=True, exist_ok=True)
         if result.completed:
             written.append(write_npz_atomic(out / "trajectory.npz", traj))
-            written.append(
-                write_trajectory_csv(
-                    out / "trajectory.csv", traj, labels=result.setup.controller.model.labels
+            if csv:
+                written.append(
+                    write_trajectory_csv(
+                        out / "trajectory.csv", traj, labels=result.setup.controller.model.labels
+                    )
                 )
-            )
             host = getattr(result.setup, "host_plant", None)
             if host is not None:
                 written.append(write_npz_atomic(out / "plant_contacts.npz", host.records()))
@@ -1089,6 +1095,7 @@ def run_scenario(
     *,
     figures: bool = True,
     animation: bool = True,
+    csv: bool = False,
     check: bool = True,
     stage: StageHook | None = None,
 ) -> ScenarioRun:
@@ -1104,8 +1111,8 @@ def run_scenario(
         Result folder (docs/results.md), default ``results/<scenario name>``. It is
         created only when the results are written, after the run; check it beforehand
         if a late failure would be costly (the CLI does).
-    figures, animation
-        Also write the PNG figures and ``animation.gif``.
+    figures, animation, csv
+        Also write the PNG figures, ``animation.gif`` and ``trajectory.csv``.
     check
         Raise :class:`NumericalError` when the run failed (after writing its partial
         trajectory and summary); with False the failed result is returned.
@@ -1144,7 +1151,7 @@ def run_scenario(
             exc.saved = str(write_partial(exc.partial, setup, folder))
         raise
     with hook("write", setup, folder):
-        files = write_results(result, folder, figures=figures, animation=animation)
+        files = write_results(result, folder, figures=figures, animation=animation, csv=csv)
         files += _html_report(result, folder, figures)
     if check and not result.completed:
         partial = folder / "trajectory.partial.npz"

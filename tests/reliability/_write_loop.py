@@ -24,7 +24,7 @@ def main() -> None:
     out, n = Path(sys.argv[1]), int(sys.argv[2])
     marker = 1
     while True:
-        write_results(loop_version(marker, n), out, figures=False, animation=False)
+        write_results(loop_version(marker, n), out, figures=False, animation=False, csv=True)
         marker += 1
 
 

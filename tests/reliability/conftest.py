@@ -27,7 +27,7 @@ def _run_pair(root: Path) -> dict[str, str | float]:
     scenario = write_scenario(root, PLANAR_STRAIGHT, "planar-straight.toml")
     first, second = root / "first", root / "second"
     t0 = time.perf_counter()
-    run = [*entry_point(), "run", str(scenario), "--no-animation", "--out"]
+    run = [*entry_point(), "run", str(scenario), "--no-animation", "--csv", "--out"]
     for cmd in ([*run, str(first)], [*run, str(second), "--no-figures"]):
         proc = popen(cmd)
         out, err = proc.communicate(timeout=RUN_TIMEOUT_S)

@@ -64,7 +64,9 @@ def test_failed_write_keeps_the_old_file_and_no_temp(tmp_path: Path, exc_type: t
 
 
 def test_result_files_are_readable_by_others(tmp_path: Path) -> None:
-    written = runner.write_results(loop_version(1, 20), tmp_path, figures=False, animation=False)
+    written = runner.write_results(
+        loop_version(1, 20), tmp_path, figures=False, animation=False, csv=True
+    )
     assert {p.name for p in written} == set(FINAL)
     for p in written:
         assert p.stat().st_mode & 0o777 == 0o644, p
@@ -81,7 +83,7 @@ def test_summary_is_written_last_and_lists_the_files(
         real_replace(src, dst)
 
     monkeypatch.setattr(sim_io.os, "replace", record)
-    runner.write_results(loop_version(3, 50), tmp_path, figures=False, animation=False)
+    runner.write_results(loop_version(3, 50), tmp_path, figures=False, animation=False, csv=True)
     assert renamed[-1] == "summary.json" and sorted(renamed) == sorted(FINAL)
     summary = json.loads((tmp_path / "summary.json").read_text())
     for name, info in summary["files"].items():
@@ -91,12 +93,14 @@ def test_summary_is_written_last_and_lists_the_files(
 
 
 def test_write_error_is_one_pathfollow_error_and_leaves_no_temp(tmp_path: Path) -> None:
-    runner.write_results(loop_version(1, 20), tmp_path, figures=False, animation=False)
+    runner.write_results(loop_version(1, 20), tmp_path, figures=False, animation=False, csv=True)
     old_summary = (tmp_path / "summary.json").read_bytes()
     (tmp_path / "trajectory.csv").unlink()
     (tmp_path / "trajectory.csv").mkdir()  # the rename onto it must fail
     with pytest.raises(PathfollowError) as exc:
-        runner.write_results(loop_version(2, 20), tmp_path, figures=False, animation=False)
+        runner.write_results(
+            loop_version(2, 20), tmp_path, figures=False, animation=False, csv=True
+        )
     assert "trajectory.csv" in str(exc.value) and "\n" not in str(exc.value)
     assert temp_files(tmp_path) == []
     assert (tmp_path / "summary.json").read_bytes() == old_summary  # not reached
@@ -253,7 +257,7 @@ class _Versions:
         if marker not in self.cache:
             folder = self.root / f"v{marker}"
             runner.write_results(
-                loop_version(marker, LOOP_SAMPLES), folder, figures=False, animation=False
+                loop_version(marker, LOOP_SAMPLES), folder, figures=False, animation=False, csv=True
             )
             self.cache[marker] = {n: (folder / n).read_bytes() for n in FINAL}
         return self.cache[marker]
@@ -295,7 +299,9 @@ KILL_MOMENTS = [
 def test_sigkill_while_writing_leaves_every_file_complete(tmp_path: Path) -> None:
     versions = _Versions(tmp_path / "expected")
     out = tmp_path / "out"
-    runner.write_results(loop_version(0, LOOP_SAMPLES), out, figures=False, animation=False)
+    runner.write_results(
+        loop_version(0, LOOP_SAMPLES), out, figures=False, animation=False, csv=True
+    )
     assert all(_marker_of(out, n) == 0 for n in FINAL)
     left_behind, seen_markers = 0, set()
     for kind, arg in KILL_MOMENTS:
@@ -335,7 +341,7 @@ def test_sigkill_while_writing_leaves_every_file_complete(tmp_path: Path) -> Non
 
 def _replay(source: Path, out: Path, scenario: Path) -> object:
     args = [str(HERE / "_replay_run.py"), str(source), "--", "run", str(scenario)]
-    return popen([sys.executable, *args, "--out", str(out), "--no-animation"])
+    return popen([sys.executable, *args, "--out", str(out), "--no-animation", "--csv"])
 
 
 def _check_complete(out: Path, first: Path) -> dict[str, str]:

@@ -212,8 +212,15 @@ def run_command(
     no_animation: Annotated[
         bool, typer.Option("--no-animation", help="Skip animation.gif.")
     ] = False,
+    csv: Annotated[
+        bool,
+        typer.Option(
+            "--csv", help="Also write trajectory.csv (as text: about 1 s per 40 000 samples)."
+        ),
+    ] = False,
 ) -> None:
-    """Simulate one scenario and write summary.json, trajectory.npz/.csv, figures, animation."""
+    """Simulate one scenario and write summary.json, trajectory.npz, figures, animation
+    (and trajectory.csv with --csv)."""
     from pathfollow._jax import enable_compilation_cache
     from pathfollow.runner import run_scenario
     from pathfollow.scenario import load_scenario
@@ -222,7 +229,12 @@ def run_command(
     folder = check_out_dir(out or Path("results") / sc.name)
     enable_compilation_cache()
     run = run_scenario(
-        sc, folder, figures=not no_figures, animation=not no_animation, stage=console_stage
+        sc,
+        folder,
+        figures=not no_figures,
+        animation=not no_animation,
+        csv=csv,
+        stage=console_stage,
     )
     Console().print(summary_table(run.result.summary, run.out))
     for warning in run.result.summary.get("warnings", []):

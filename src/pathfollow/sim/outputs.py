@@ -162,7 +162,9 @@ def _evaluate(loop: ClosedLoop, forces: ForceSchedule, ts: jax.Array, ys: jax.Ar
     )(ts, ys, taus, zrds)
 
 
-CHUNK = 4096
+# Samples per call of the evaluator: its arrays of one chunk stay in the CPU's caches
+# (paper-k4's 40 001 samples: 0.57 s at 1024 against 1.4 s at 4096, benchmarks/README.md).
+CHUNK = 1024
 
 
 def _evaluate_in_chunks(loop, forces, ts, ys, taus, zrds) -> dict[str, np.ndarray]:
