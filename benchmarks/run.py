@@ -84,6 +84,7 @@ NAMES: tuple[str, ...] = (
     "stepper_vs_kencarp5",
     "mujoco_sim_per_wall",
     "digital_per_sample",
+    "digital_urdf_per_sample",
     "tiago_paper_warm",
     "tiago_mass_matrix",
     "batch_256",
@@ -100,7 +101,8 @@ NAMES: tuple[str, ...] = (
 ON_REQUEST = ("make_demo", "make_test")
 #: name -> (target, unit, how the target reads).
 TARGETS: dict[str, tuple[float | None, str, str]] = {
-    "paper_k4_warm": (1.0, "s", "<= 1 s"),
+    # Issue 26's targets where it sets one (issues 5 and 18 before it).
+    "paper_k4_warm": (0.8, "s", "<= 0.8 s"),
     # Issue 11: a mismatched plant costs at most twice the matched run (ratio of medians).
     "paper_k4_mismatch_warm": (2.0, "x", "<= 2x paper_k4_warm"),
     # Issue 13: actuator limits and the governor evaluate the whole law per stage.
@@ -108,10 +110,12 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     # Issue 26: the direct-solve stepper against diffrax's KenCarp5 on the same problem
     # (the target is set from KenCarp5's own time per step in the same process).
     "stepper_vs_kencarp5": (None, "us", "< KenCarp5's us/step, error after approach <= 1e-6 m"),
-    # Issue 14: reported (no target): simulated seconds per wall second.
-    "mujoco_sim_per_wall": (None, "x", "reported: simulated s per wall s"),
+    # Issue 26: a floor (issue 14 reported it only), checked in bench_mujoco.
+    "mujoco_sim_per_wall": (4.0, "x", ">= 4 simulated s per wall s"),
     # Issue 18's target; issue 16 asks the chunked, interruptible loop to be no slower.
     "digital_per_sample": (15.0, "us", "<= 15 us (56 us before issue 16)"),
+    # Issue 26: the digital loop of a URDF robot (ur5-paper-path, Ts = 0.5 ms, model plant).
+    "digital_urdf_per_sample": (150.0, "us", "<= 150 us (ur5-paper-path, Ts = 0.5 ms)"),
     "paper_k4_cold": (10.0, "s", "<= 10 s"),
     "paper_k4_cold_cached": (3.0, "s", "<= 3 s"),
     # Issue 18: median <= 15 us and p99 <= 40 us (issue 5 asked <= 20 us).
@@ -119,17 +123,17 @@ TARGETS: dict[str, tuple[float | None, str, str]] = {
     "geometry_1e6": (None, "s", "<= scipy BSpline nu=0..3"),
     "batch_256": (60.0, "s", "<= 60 s for 256 x 40 s"),
     # Issue 12: a URDF robot (n_z = 10) through the same loop.
-    "tiago_paper_warm": (10.0, "s", "<= 10 s for TIAGo's 40 s paper path"),
+    "tiago_paper_warm": (5.0, "s", "<= 5 s for TIAGo's 40 s paper path"),
     "tiago_mass_matrix": (None, "us", "beside Pinocchio's crba"),
     # Issue 15: the built-in gains sweep (256 x 40 s) end to end on a 2-worker LocalCluster,
     # and its speed-up over one worker (a floor, not a ceiling: see bench_sweep).
-    "sweep_gains": (60.0, "s", "<= 60 s for 256 x 40 s, 2 workers"),
+    "sweep_gains": (120.0, "s", "<= 120 s for 256 x 40 s, 2 workers"),
     "sweep_gains_speedup": (1.7, "x", ">= 1.7x (1 worker / 2 workers)"),
     # Issue 18: whole processes as a user starts them (benchmarks/whole_process.py).
-    "cli_paper_k4_cold": (10.0, "s", "<= 10 s, first run ever"),
+    "cli_paper_k4_cold": (15.0, "s", "<= 15 s, first run ever"),
     "cli_paper_k4_cached": (3.0, "s", "<= 3 s, cache filled"),
-    "cli_new_structure_cold": (10.0, "s", "<= 10 s, first run of a new structure"),
-    "make_demo": (120.0, "s", "<= 2 min after install"),
+    "cli_new_structure_cold": (15.0, "s", "<= 15 s, first run of a new structure"),
+    "make_demo": (240.0, "s", "<= 4 min after install"),
     "make_test": (480.0, "s", "<= 8 min in a fresh clone, install included"),
     # The regression check (benchmarks/regression.py): fails make bench above 2x.
     "paper_k4_solve_regression": (2.0, "x", "<= 2x the recorded warm solve median"),
@@ -556,15 +560,16 @@ def worker_batch(args: dict[str, Any]) -> dict[str, Any]:
 
 
 def worker_digital(args: dict[str, Any]) -> dict[str, Any]:
-    """Warm cost per controller sample of the digital loop: paper-k4 at Ts = 10 us."""
+    """Warm cost per controller sample of the digital loop: ``args["scenario"]`` (default
+    paper-k4) at ``args["sample_time"]`` (default 10 us)."""
     from pathfollow import _jax
     from pathfollow.runner import prepare
     from pathfollow.scenario import load_scenario, scenario_from_mapping
     from pathfollow.sim.closed_loop import simulate
 
     _jax.enable_compilation_cache()
-    data = load_scenario("paper-k4").model_dump(exclude_none=True)
-    data["controller"]["sample_time"] = 1e-5
+    data = load_scenario(args.get("scenario", "paper-k4")).model_dump(exclude_none=True)
+    data["controller"]["sample_time"] = float(args.get("sample_time", 1e-5))
     data["simulation"]["t_end"] = float(args["t_end"])
     setup = prepare(scenario_from_mapping(data))
     t0 = time.perf_counter()
@@ -1043,7 +1048,10 @@ def bench_mujoco(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
         f"(RealTimeController, median {1e6 * run['controller_step_median_s']:.0f} us) is "
         f"{100 * run['controller_share']:.0f} % of the loop"
     )
-    return {name: _entry(name, [run["sim_s_per_wall_s"]], notes, run)}
+    entry = _entry(name, [run["sim_s_per_wall_s"]], notes, run)
+    # A floor: more simulated seconds per wall second is better.
+    entry["met"] = "yes" if run["sim_s_per_wall_s"] >= TARGETS[name][0] else "no"
+    return {name: entry}
 
 
 def bench_limits(
@@ -1134,6 +1142,24 @@ def bench_digital(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
         f"paper-k4 at Ts = 10 us over {t_end:g} s ({run['samples']} samples, {run['status']}), "
         f"plant RK4 one step a sample, exact zdot_ref, in host-driven chunks; first run "
         f"incl. compile {run['first_s']:.1f} s"
+    )
+    return {name: _entry(name, run["per_sample_us"], notes, run)}
+
+
+def bench_digital_urdf(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """The digital loop of a URDF robot: ur5-paper-path at Ts = 0.5 ms, the model plant."""
+    t_end = 0.2 if quick else 2.0
+    args = {"t_end": t_end, "repeats": 1 if quick else 3, "scenario": "ur5-paper-path",
+            "sample_time": 5e-4}  # fmt: skip
+    run, why = run_worker("digital", args, budget.slice(0.3, 45))
+    name = "digital_urdf_per_sample"
+    if run is None or not run.get("per_sample_us"):
+        why = why or "no warm repeat fitted in the budget"
+        return {name: _entry(name, [], why, {}, why)}
+    notes = (
+        f"ur5-paper-path (UR5 on the base, from its URDF) at Ts = 0.5 ms over {t_end:g} s "
+        f"({run['samples']} samples, {run['status']}), the reduced model as plant (RK4, "
+        f"5 steps a sample), exact zdot_ref; first run incl. compile {run['first_s']:.1f} s"
     )
     return {name: _entry(name, run["per_sample_us"], notes, run)}
 
@@ -1500,6 +1526,8 @@ def main(argv: list[str] | None = None) -> int:
                 got, paper = bench_paper(budget, ns.quick, set(wanted))
             elif job == "digital_per_sample":
                 got = bench_digital(budget, ns.quick)
+            elif job == "digital_urdf_per_sample":
+                got = bench_digital_urdf(budget, ns.quick)
             elif job == "mismatch":
                 got = bench_mismatch(budget, ns.quick, paper)
             elif job == "limits":
@@ -1603,7 +1631,8 @@ def _full_run(paper: dict[str, Any] | None, previous: dict[str, Any]) -> dict[st
 
 def _plan(wanted: list[str]) -> list[str]:
     """The order to run: the quick ones first, the paper processes, the batch last."""
-    plan = [n for n in ("step_api", "geometry_1e6", "digital_per_sample") if n in wanted]
+    quick_ones = ("step_api", "geometry_1e6", "digital_per_sample", "digital_urdf_per_sample")
+    plan = [n for n in quick_ones if n in wanted]
     paper = {"paper_k4_cold", "paper_k4_cold_cached", "paper_k4_warm", "paper_k4_solve_regression"}
     if paper & set(wanted):
         plan.append("paper")

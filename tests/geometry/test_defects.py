@@ -110,3 +110,18 @@ def test_frame_kind_is_validated():
         check_frame(path, "frenett")
     with pytest.raises(InputError, match="'planar' needs 2D control points"):
         check_frame(path, "planar")
+
+
+def test_a_remembered_check_is_per_path_and_frame():
+    """A sweep's variants reuse the first check of their path; a frame found defined on one
+    path says nothing of another frame, or of the same points at another degree."""
+    pts = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [3.0, 1.0, 0.5], [4.0, 3.0, 1.0]]
+    path = BSplinePath.from_control_points(pts, 3, (0.0, 1.0))
+    check_frame(path, "bishop")
+    check_frame(path, "bishop")
+    with pytest.raises(GeometryError, match="zero curvature"):
+        check_frame(path, "frenet")
+    curved = [[0.0, 0.0, 0.0], [1.0, 0.5, 0.0], [2.0, 0.0, 0.4], [3.0, 1.0, 0.5], [4.0, 3.0, 1.0]]
+    check_frame(BSplinePath.from_control_points(curved, 3, (0.0, 1.0)), "frenet")
+    with pytest.raises(GeometryError, match="zero curvature"):
+        check_frame(BSplinePath.from_control_points(pts, 3, (0.0, 1.0)), "frenet")

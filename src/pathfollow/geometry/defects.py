@@ -209,6 +209,9 @@ def check_frame(path: BSplinePath, kind: str, samples: int = 4000) -> None:
     """
     from pathfollow.geometry.frames import FRAME_KINDS
 
+    key = _frame_check_key(path, kind, samples)
+    if key in _FRAMES_FOUND_DEFINED:
+        return
     if kind not in FRAME_KINDS:
         raise InputError("path.frame", f"must be one of {', '.join(FRAME_KINDS)}; got {kind!r}")
     if kind == "planar" and path.dim != 2:
@@ -223,6 +226,7 @@ def check_frame(path: BSplinePath, kind: str, samples: int = 4000) -> None:
             f"r'(u) vanishes at u = {where} (repeated consecutive control points?)",
         )
     if kind != "frenet":
+        _remember_defined(key)
         return
     defects = frenet_defects(path, samples)
     if defects:
@@ -233,3 +237,21 @@ def check_frame(path: BSplinePath, kind: str, samples: int = 4000) -> None:
             f"the Frenet frame is undefined at u = {defects[0].u:.6g}{more} (zero curvature: "
             f'straight piece or inflection); use frame = "bishop"{alt}',
         )
+    _remember_defined(key)
+
+
+#: Paths whose frame was found defined, most recent last: a sweep prepares hundreds of
+#: variants on one path, and the search costs ~0.1 s each time.
+_FRAMES_FOUND_DEFINED: dict[tuple, None] = {}
+_FRAMES_REMEMBERED = 64
+
+
+def _frame_check_key(path: BSplinePath, kind: str, samples: int) -> tuple:
+    pts, knots = np.asarray(path.control_points), np.asarray(path.knots)
+    return (pts.shape, pts.tobytes(), knots.tobytes(), int(path.degree), kind, int(samples))
+
+
+def _remember_defined(key: tuple) -> None:
+    _FRAMES_FOUND_DEFINED[key] = None
+    while len(_FRAMES_FOUND_DEFINED) > _FRAMES_REMEMBERED:
+        del _FRAMES_FOUND_DEFINED[next(iter(_FRAMES_FOUND_DEFINED))]
