@@ -570,6 +570,8 @@ def worker_digital(args: dict[str, Any]) -> dict[str, Any]:
     _jax.enable_compilation_cache()
     data = load_scenario(args.get("scenario", "paper-k4")).model_dump(exclude_none=True)
     data["controller"]["sample_time"] = float(args.get("sample_time", 1e-5))
+    for section, values in args.get("changes", {}).items():
+        data[section].update(values)
     data["simulation"]["t_end"] = float(args["t_end"])
     setup = prepare(scenario_from_mapping(data))
     t0 = time.perf_counter()
@@ -1149,16 +1151,23 @@ def bench_digital(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
 def bench_digital_urdf(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
     """The digital loop of a URDF robot: ur5-paper-path at Ts = 0.5 ms, the model plant."""
     t_end = 0.2 if quick else 2.0
+    # K_d within the sample-time bound (Ts < 2 lambda_min(Q*) / K_d: the scenario's 500
+    # needs Ts < 68 us) and a soft start, so that the loop runs the whole horizon.
     args = {"t_end": t_end, "repeats": 1 if quick else 3, "scenario": "ur5-paper-path",
-            "sample_time": 5e-4}  # fmt: skip
+            "sample_time": 5e-4,
+            "changes": {"controller": {"Kd": 20.0}, "reference": {"udot_ramp": 2.0}}}  # fmt: skip
     run, why = run_worker("digital", args, budget.slice(0.3, 45))
     name = "digital_urdf_per_sample"
     if run is None or not run.get("per_sample_us"):
         why = why or "no warm repeat fitted in the budget"
         return {name: _entry(name, [], why, {}, why)}
+    if run["status"] != "completed":
+        why = f"the run {run['status']}: a time per sample of a cut-short run means nothing"
+        return {name: _entry(name, [], why, run, why)}
     notes = (
-        f"ur5-paper-path (UR5 on the base, from its URDF) at Ts = 0.5 ms over {t_end:g} s "
-        f"({run['samples']} samples, {run['status']}), the reduced model as plant (RK4, "
+        f"ur5-paper-path (UR5 on the base, from its URDF) at Ts = 0.5 ms, K_d = 20 (within "
+        f"the sample-time bound), a 2 s soft start, over {t_end:g} s ({run['samples']} "
+        f"samples, {run['status']}), the reduced model as plant (RK4, "
         f"5 steps a sample), exact zdot_ref; first run incl. compile {run['first_s']:.1f} s"
     )
     return {name: _entry(name, run["per_sample_us"], notes, run)}

@@ -46,8 +46,9 @@ class SolverSettings:
         Tolerances of the implicit stages' chord iteration (diffrax's implicit methods;
         ``"kencarp5-linear"`` solves its stages exactly).
     scan_kind : str or None
-        How diffrax loops over Runge-Kutta stages; ``"lax"`` traces the vector field once
-        (much faster compilation), None unrolls the stages.
+        How diffrax's own solvers loop over Runge-Kutta stages; ``"lax"`` traces the vector
+        field once (much faster compilation), None unrolls the stages. ``"kencarp5-linear"``
+        always loops (unrolled it measured 2x slower a step).
     max_path_error : float
         A run whose ``|d - d_d|`` exceeds this (m) has diverged (an event stops it).
     velocity_error_weight : float
