@@ -1131,33 +1131,12 @@ def bench_mass_matrix(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
     return {name: _entry(name, run["Q_us"], notes, run)}
 
 
-def bench_digital(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
-    """The digital loop's warm cost per controller sample."""
-    t_end = 0.2 if quick else 2.0
-    run, why = run_worker("digital", {"t_end": t_end, "repeats": 1 if quick else 3},
-                          budget.slice(0.3, 45))  # fmt: skip
-    name = "digital_per_sample"
-    if run is None or not run.get("per_sample_us"):
-        why = why or "no warm repeat fitted in the budget"
-        return {name: _entry(name, [], why, {}, why)}
-    notes = (
-        f"paper-k4 at Ts = 10 us over {t_end:g} s ({run['samples']} samples, {run['status']}), "
-        f"plant RK4 one step a sample, exact zdot_ref, in host-driven chunks; first run "
-        f"incl. compile {run['first_s']:.1f} s"
-    )
-    return {name: _entry(name, run["per_sample_us"], notes, run)}
-
-
-def bench_digital_urdf(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
-    """The digital loop of a URDF robot: ur5-paper-path at Ts = 0.5 ms, the model plant."""
-    t_end = 0.2 if quick else 2.0
-    # K_d within the sample-time bound (Ts < 2 lambda_min(Q*) / K_d: the scenario's 500
-    # needs Ts < 68 us) and a soft start, so that the loop runs the whole horizon.
-    args = {"t_end": t_end, "repeats": 1 if quick else 3, "scenario": "ur5-paper-path",
-            "sample_time": 5e-4,
-            "changes": {"controller": {"Kd": 20.0}, "reference": {"udot_ramp": 2.0}}}  # fmt: skip
+def _digital_entry(
+    name: str, args: dict[str, Any], what: str, budget: Budget
+) -> dict[str, dict[str, Any]]:
+    """A digital loop's warm cost per controller sample (worker "digital"), ``what`` saying
+    which loop; a run that stopped early is refused (its time per sample means nothing)."""
     run, why = run_worker("digital", args, budget.slice(0.3, 45))
-    name = "digital_urdf_per_sample"
     if run is None or not run.get("per_sample_us"):
         why = why or "no warm repeat fitted in the budget"
         return {name: _entry(name, [], why, {}, why)}
@@ -1165,12 +1144,35 @@ def bench_digital_urdf(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]
         why = f"the run {run['status']}: a time per sample of a cut-short run means nothing"
         return {name: _entry(name, [], why, run, why)}
     notes = (
-        f"ur5-paper-path (UR5 on the base, from its URDF) at Ts = 0.5 ms, K_d = 20 (within "
-        f"the sample-time bound), a 2 s soft start, over {t_end:g} s ({run['samples']} "
-        f"samples, {run['status']}), the reduced model as plant (RK4, "
-        f"5 steps a sample), exact zdot_ref; first run incl. compile {run['first_s']:.1f} s"
+        f"{what} over {args['t_end']:g} s ({run['samples']} samples, {run['status']}); first "
+        f"run incl. compile {run['first_s']:.1f} s"
     )
     return {name: _entry(name, run["per_sample_us"], notes, run)}
+
+
+def bench_digital(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """The digital loop's warm cost per controller sample: paper-k4 at Ts = 10 us."""
+    args = {"t_end": 0.2 if quick else 2.0, "repeats": 1 if quick else 3}
+    what = (
+        "paper-k4 at Ts = 10 us, plant RK4 one step a sample, exact zdot_ref, in host-driven "
+        "chunks,"
+    )
+    return _digital_entry("digital_per_sample", args, what, budget)
+
+
+def bench_digital_urdf(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
+    """The digital loop of a URDF robot: ur5-paper-path at Ts = 0.5 ms, the model plant."""
+    # K_d within the sample-time bound (Ts < 2 lambda_min(Q*) / K_d: the scenario's 500
+    # needs Ts < 68 us) and a soft start, so that the loop runs the whole horizon.
+    args = {"t_end": 0.2 if quick else 2.0, "repeats": 1 if quick else 3,
+            "scenario": "ur5-paper-path", "sample_time": 5e-4,
+            "changes": {"controller": {"Kd": 20.0}, "reference": {"udot_ramp": 2.0}}}  # fmt: skip
+    what = (
+        "ur5-paper-path (UR5 on the base, from its URDF) at Ts = 0.5 ms, K_d = 20 (within the "
+        "sample-time bound), a 2 s soft start, the reduced model as plant (RK4, 5 steps a "
+        "sample), exact zdot_ref,"
+    )
+    return _digital_entry("digital_urdf_per_sample", args, what, budget)
 
 
 def bench_batch(

@@ -298,17 +298,15 @@ def _run(
     status, t_fail = "completed", None
     report(0.0)
     k = 0
-    failed = False
     try:
         for j in range(ts.size):
             q, z = plant.state()
             y = ys[j]
             y[:n_q], y[n_q:-1], y[-1] = q, z, u
-            if not np.isfinite(y).all():
-                ys[j] = np.nan
-                status, t_fail = "diverged", float(ts[j])
-                break
-            for i in range(per_out):
+            # Diverged: a non-finite state, or (found at the interval's first sample) too
+            # far from the path.
+            failed = not np.isfinite(y).all()
+            for i in range(0 if failed else per_out):
                 t = k * ts_ctrl
                 if i > 0:
                     q, z = plant.state()
