@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from pathfollow.paper_checks import parse_checks, verify_report
+from pathfollow.studies.paper_checks import parse_checks, verify_report
 
 
 def main(folder: str) -> int:

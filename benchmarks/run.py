@@ -14,7 +14,7 @@ Benchmarks (``--only NAME[,NAME...]``):
 ``paper_k4_cold_cached``
     The same in a second fresh process whose cache the first one populated.
 ``paper_k4_warm``
-    ``runner.simulate`` of paper-k4 (40 s, no figures) again in a process that has
+    ``runner.run_setup`` of paper-k4 (40 s, no figures) again in a process that has
     compiled it; samples from both processes above.
 ``step_api``
     ``RealTimeController.step`` called from Python, state in, torques out (a fresh
@@ -262,10 +262,10 @@ def _setup(t_end: float | None, scenario: str = "paper-k4"):
 
 
 def worker_paper_k4(args: dict[str, Any]) -> dict[str, Any]:
-    """Cold start, then warm repeats, of ``runner.simulate(paper-k4)`` in this process."""
+    """Cold start, then warm repeats, of ``runner.run_setup(paper-k4)`` in this process."""
     t_worker = time.time()
     from pathfollow import _jax
-    from pathfollow.runner import simulate
+    from pathfollow.runner import run_setup
 
     cache = str(_jax.enable_compilation_cache())
     events = _CompileEvents()
@@ -274,7 +274,7 @@ def worker_paper_k4(args: dict[str, Any]) -> dict[str, Any]:
     t_prepare = time.time()
     prepare_events = events.snapshot()
     events.reset()
-    first = simulate(setup)
+    first = run_setup(setup)
     t_first = time.time()
     s = first.summary
     out: dict[str, Any] = {
@@ -307,7 +307,7 @@ def worker_paper_k4(args: dict[str, Any]) -> dict[str, Any]:
         if _time_left(args) < 1.2 * max(last, run_estimate):
             break
         a = time.perf_counter()
-        r = simulate(setup)
+        r = run_setup(setup)
         last = time.perf_counter() - a
         out["warm_s"].append(last)
         out["warm_solve_s"].append(r.summary["wall_time_s"])
@@ -679,9 +679,9 @@ def worker_mujoco(args: dict[str, Any]) -> dict[str, Any]:
     _jax.enable_compilation_cache()
     setup = _setup(args.get("t_end"), "paper-k4-mujoco")
     warm = dataclasses.replace(setup, options=dataclasses.replace(setup.options, t_end=0.05))
-    simulate_loop(warm.host_plant, warm.controller, warm.start, warm.options)
+    simulate_loop(warm.plant, warm.controller, warm.start, warm.options)
     a = time.perf_counter()
-    raw = simulate_loop(setup.host_plant, setup.controller, setup.start, setup.options)
+    raw = simulate_loop(setup.plant, setup.controller, setup.start, setup.options)
     wall = time.perf_counter() - a
     samples = int(raw.stats.get("samples", 0))
     ys = raw.ys[np.all(np.isfinite(raw.ys), axis=1)]
@@ -702,9 +702,7 @@ def worker_mujoco(args: dict[str, Any]) -> dict[str, Any]:
         "sim_s_per_wall_s": setup.options.t_end / wall,
         "controller_step_median_s": step,
         "controller_share": step * samples / wall,
-        "mujoco_steps_per_sample": round(
-            setup.options.sample_time / setup.host_plant.settings.timestep
-        ),
+        "mujoco_steps_per_sample": round(setup.options.sample_time / setup.plant.settings.timestep),
     }
 
 
@@ -713,7 +711,7 @@ def worker_stepper(args: dict[str, Any]) -> dict[str, Any]:
     steps, warm solve time (best of ``repeats``), error after the approach."""
     import dataclasses
 
-    from pathfollow.runner import simulate
+    from pathfollow.runner import run_setup
 
     base = _setup(args.get("t_end"))
     out: dict[str, Any] = {"t_end": base.options.t_end, "solvers": {}}
@@ -723,10 +721,10 @@ def worker_stepper(args: dict[str, Any]) -> dict[str, Any]:
             base, options=dataclasses.replace(base.options, solver=settings)
         )
         a = time.perf_counter()
-        first = simulate(setup)
+        first = run_setup(setup)
         entry = {"first_s": time.perf_counter() - a, "solve_s": []}
         for _ in range(int(args.get("repeats", 2))):
-            entry["solve_s"].append(simulate(setup).summary["wall_time_s"])
+            entry["solve_s"].append(run_setup(setup).summary["wall_time_s"])
         st = first.summary["solver"]
         entry["num_steps"] = int(st["num_steps"])
         entry["num_rejected_steps"] = int(st["num_rejected_steps"])
@@ -984,7 +982,7 @@ def _paper_entries(
             per_step = runs[0].get("time_per_step_us")
             notes = (
                 f"n={len(samples)} ({'fewer than 5: ' if len(samples) < 5 else ''}each run "
-                f"takes {min(samples):.1f} s); {horizon}; runner.simulate incl. outputs and "
+                f"takes {min(samples):.1f} s); {horizon}; runner.run_setup incl. outputs and "
                 f"metrics, solve alone median {_stats(solve)['median']:.2f} s; "
                 f"{solver.get('num_steps')} steps ({solver.get('num_rejected_steps')} rejected)"
                 + (f", {per_step:.0f} us/step" if per_step else "")
@@ -1037,7 +1035,7 @@ def _relative_warm(
     quick: bool,
     matched: dict[str, Any] | None,
 ) -> dict[str, dict[str, Any]]:
-    """``scenario`` warm (runner.simulate), as a ratio to paper-k4's warm median."""
+    """``scenario`` warm (runner.run_setup), as a ratio to paper-k4's warm median."""
     args = {"t_end": QUICK_T_END if quick else None, "warm_repeats": 1 if quick else 3,
             "scenario": scenario}  # fmt: skip
     run, why = run_worker("paper-k4", args, budget.slice(0.5, 60))
@@ -1052,7 +1050,7 @@ def _relative_warm(
     ratios = [x / base for x in run["warm_s"]]
     solver = run["solver"]
     notes = (
-        f"{scenario} ({what}), t_end={run['t_end']} s: runner.simulate median "
+        f"{scenario} ({what}), t_end={run['t_end']} s: runner.run_setup median "
         f"{_stats(run['warm_s'])['median']:.2f} s against paper-k4's {base:.2f} s in the same "
         f"bench run; {solver.get('num_steps')} steps ({solver.get('num_rejected_steps')} "
         f"rejected); max|d-d_d| after approach {run['max_path_error_after_approach']:.1e} m"
@@ -1130,7 +1128,7 @@ def bench_stepper(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
 
 
 def bench_tiago(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
-    """TIAGo's paper path warm (runner.simulate, 40 s), as paper_k4_warm measures paper-k4."""
+    """TIAGo's paper path warm (runner.run_setup, 40 s), as paper_k4_warm measures paper-k4."""
     args = {"t_end": QUICK_T_END if quick else None, "warm_repeats": 1 if quick else 3,
             "scenario": "tiago-paper-path"}  # fmt: skip
     run, why = run_worker("paper-k4", args, budget.slice(0.5, 60))
@@ -1141,7 +1139,7 @@ def bench_tiago(budget: Budget, quick: bool) -> dict[str, dict[str, Any]]:
     solver = run["solver"]
     err = run["max_path_error_after_approach"]
     notes = (
-        f"tiago-paper-path (n_z = 10), t_end={run['t_end']} s: runner.simulate incl. outputs, "
+        f"tiago-paper-path (n_z = 10), t_end={run['t_end']} s: runner.run_setup incl. outputs, "
         f"solve alone median {_stats(run['warm_solve_s'])['median']:.2f} s; "
         f"{solver.get('num_steps')} steps, {run.get('time_per_step_us', 0):.0f} us/step; first "
         f"run incl. compile {run['timeline_s']['first_simulate']:.1f} s; max|d-d_d| after "

@@ -16,7 +16,7 @@ import pathfollow
 
 pathfollow.configure()  # float64 JAX on the CPU, before any pathfollow computation
 
-from pathfollow.runner import prepare, simulate
+from pathfollow.runner import prepare, run_setup
 from pathfollow.scenario import load_scenario
 
 
@@ -26,7 +26,7 @@ def first_knot_run(name: str, t_end: float = 9.0):
     # Scenarios are immutable; model_copy makes the variant.
     shorter = scenario.simulation.model_copy(update={"t_end": t_end})
     setup = prepare(scenario.model_copy(update={"simulation": shorter}))
-    return setup, simulate(setup)
+    return setup, run_setup(setup)
 
 
 runs = {name: first_knot_run(name) for name in ("paper-k3", "paper-k3-offset")}

@@ -104,14 +104,15 @@ def test_run_follows_a_path_from_waypoints(tmp_path, capsys):
 
 
 def test_the_knot_zooms_of_a_fitted_path_show_the_largest_jumps():
-    from pathfollow.viz.run_figures import MAX_KNOT_ZOOMS, _largest_jumps
+    from pathfollow.sim.trajectory_analysis import largest_jumps
+    from pathfollow.viz.input_plots import MAX_KNOT_ZOOMS
 
     t = np.linspace(0.0, 10.0, 1001)
     knots = [0.25 * (i + 1) for i in range(30)]
     u = np.zeros((t.size, 2))
     for size, tk in zip([3.0, 1.0, 2.0], [knots[4], knots[20], knots[11]], strict=True):
         u[t > tk, 0] += size  # steps at three knots
-    chosen = _largest_jumps(t, u, knots, 2)
+    chosen = largest_jumps(t, u, knots, 2)
     assert chosen == [4, 11]
-    assert _largest_jumps(t, u, knots[:5], MAX_KNOT_ZOOMS) == [0, 1, 2, 3, 4]
-    assert len(_largest_jumps(t, u, knots, MAX_KNOT_ZOOMS)) == MAX_KNOT_ZOOMS == 12
+    assert largest_jumps(t, u, knots[:5], MAX_KNOT_ZOOMS) == [0, 1, 2, 3, 4]
+    assert len(largest_jumps(t, u, knots, MAX_KNOT_ZOOMS)) == MAX_KNOT_ZOOMS == 12

@@ -64,7 +64,7 @@ def test_the_schema_walk_finds_nested_tables_generically(gen):
 
 
 def test_the_scenario_reference_shows_every_key_and_literal_choice(gen):
-    from pathfollow.scenario import PathSpec, SimulationSpec
+    from pathfollow.scenario_spec import PathSpec, SimulationSpec
 
     page = gen.scenario_reference_markdown()
     for f in gen.schema_fields():

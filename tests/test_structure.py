@@ -180,6 +180,115 @@ def test_no_import_cycles() -> None:
     assert not cycle_components(graph), "import cycles:\n" + describe_cycles(graph)
 
 
+# ------------------------------------------------------------------- layers (docs/architecture.md)
+
+#: The layers from the bottom up, each by the module names (below ``pathfollow.``) or
+#: packages it holds. A module may import its own layer and the layers below.
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("foundation", ("", "errors", "_jax", "small_linalg", "side_process")),
+    ("geometry", ("geometry",)),
+    ("robot", ("robot",)),
+    ("control", ("control",)),
+    ("sim", ("sim", "persistent_jit")),
+    (
+        "scenario",
+        (
+            "scenario",
+            "scenario_spec",
+            "scenario_errors",
+            "scenario_toml",
+            "run_folder",
+            "scenarios",
+        ),
+    ),
+    ("viz", ("viz",)),
+    ("runner", ("runner", "batch")),
+    ("applications", ("studies", "sweep", "ros")),
+    ("cli", ("cli",)),
+)
+
+#: Imports across the layers allowed besides the direction, each with its reason.
+EXCEPTIONS: dict[tuple[str, str], str] = {
+    # The package's __init__ loads the path type lazily, as ``pathfollow.BSplinePath``.
+    ("pathfollow", "pathfollow.geometry.bspline"): "the public facade",
+    # A sweep's report.html draws the rows the sweep saved (reading them, not running).
+    ("pathfollow.viz.html_report.sweep_page", "pathfollow.sweep.results"): "saved rows",
+}
+
+#: Applications build on the runner, not on each other.
+APPLICATIONS = ("studies", "sweep", "ros")
+
+#: No module of the package is longer than this (one idea per file).
+MAX_MODULE_LINES = 600
+
+
+def layer_of(module: str) -> tuple[int, str]:
+    """``(rank, top-level name)`` of a package module: its layer's rank, bottom = 0."""
+    top = module.split(".")[1] if "." in module else ""
+    for rank, (_, members) in enumerate(LAYERS):
+        if top in members:
+            return rank, top
+    raise AssertionError(
+        f"{module} is in no layer: add its top-level name to LAYERS in tests/test_structure.py "
+        "and docs/architecture.md"
+    )
+
+
+def layer_violations(graph: dict[str, set[str]]) -> list[str]:
+    """Every import that goes up a layer or across applications, as one line each."""
+    bad = []
+    for module in sorted(graph):
+        rank, top = layer_of(module)
+        for target in sorted(graph[module]):
+            t_rank, t_top = layer_of(target)
+            if (module, target) in EXCEPTIONS:
+                continue
+            if t_rank > rank:
+                bad.append(
+                    f"  {module} ({LAYERS[rank][0]}) imports {target} ({LAYERS[t_rank][0]}), "
+                    "a layer above it"
+                )
+            elif top in APPLICATIONS and t_top in APPLICATIONS and t_top != top:
+                bad.append(f"  {module} imports {target}: applications build on the runner only")
+    return bad
+
+
+def test_layer_rule_finds_an_upward_import() -> None:
+    graph = {
+        "pathfollow.geometry.bspline": {"pathfollow.errors"},
+        "pathfollow.robot.description": {"pathfollow.sim.outputs"},
+        "pathfollow.sweep.execution": {"pathfollow.studies.paper", "pathfollow.runner"},
+        "pathfollow.errors": set(),
+        "pathfollow.sim.outputs": set(),
+        "pathfollow.studies.paper": set(),
+        "pathfollow.runner": set(),
+    }
+    bad = layer_violations(graph)
+    assert len(bad) == 2
+    assert "pathfollow.robot.description (robot) imports pathfollow.sim.outputs (sim)" in bad[0]
+    assert "applications build on the runner only" in bad[1]
+
+
+def test_imports_go_down_the_layers() -> None:
+    bad = layer_violations(import_graph())
+    assert not bad, "imports against docs/architecture.md's layers:\n" + "\n".join(bad)
+
+
+def test_every_exception_to_the_layers_is_still_needed() -> None:
+    graph = import_graph()
+    stale = [f"{a} -> {b}" for (a, b) in EXCEPTIONS if b not in graph.get(a, set())]
+    assert not stale, "exceptions no module needs any more (remove them): " + ", ".join(stale)
+
+
+def test_no_module_is_over_the_size_limit() -> None:
+    long = {
+        name: n
+        for name, path in module_files().items()
+        if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES
+    }
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them by job): {long}"
+
+
 # ------------------------------------------------------------------- JAX configuration
 
 _PROBE = """
@@ -198,7 +307,7 @@ before = state()
 import pathfollow
 after_import = state()
 # The library's whole surface (the CLI configures on purpose: it owns its process).
-import pathfollow.batch, pathfollow.report, pathfollow.runner, pathfollow.study
+import pathfollow.batch, pathfollow.runner, pathfollow.studies.paper, pathfollow.studies.knot_spikes
 import pathfollow.viz.animation, pathfollow.viz.path_figures, pathfollow.viz.run_figures
 after_library = state()
 pathfollow.configure()

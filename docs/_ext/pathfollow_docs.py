@@ -8,7 +8,7 @@ same functions, so what they check is what the site shows.
 Generated here:
 
 * the scenario reference, by walking the pydantic schema
-  (:class:`pathfollow.scenario.Scenario` and every model nested in it, found generically,
+  (:class:`pathfollow.scenario_spec.Scenario` and every model nested in it, found generically,
   so a new section appears without touching this file);
 * the robot parameter tables, from each registered robot's parameter dataclass;
 * the command-line reference, from the typer application's click commands;
@@ -724,7 +724,7 @@ def _field_unit(key: str, info: FieldInfo) -> str:
 def schema_sections(root: type[BaseModel] | None = None) -> list[SchemaSection]:
     """The schema as sections, depth first: the top level, then each nested table."""
     if root is None:
-        from pathfollow.scenario import Scenario
+        from pathfollow.scenario_spec import Scenario
 
         root = Scenario
     sections: list[SchemaSection] = []

@@ -20,12 +20,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.errors import InputError
-from pathfollow.runner import Setup, failure_message, start_state
+from pathfollow.runner.assembly import Setup, start_state
+from pathfollow.runner.checks import sample_time_bound
+from pathfollow.runner.execution import run_outputs
+from pathfollow.runner.summaries import failure_message, run_outcome
 from pathfollow.sim.closed_loop import simulate
-from pathfollow.sim.continuous import make_loop, simulate_continuous_batch
+from pathfollow.sim.continuous import simulate_continuous_batch
 from pathfollow.sim.metrics import run_metrics
 from pathfollow.sim.options import DigitalOptions, SimulationOptions
-from pathfollow.sim.outputs import evaluate_outputs
 from pathfollow.sim.solution import RawSolution
 
 #: What a variant may set; everything else comes from the base set-up.
@@ -41,7 +43,7 @@ class BatchResult:
     variant : dict
         The variant as given (validated).
     setup : Setup
-        The base set-up with the variant applied: ``pathfollow.runner.simulate(setup)``
+        The base set-up with the variant applied: ``pathfollow.runner.run_setup(setup)``
         is the same run alone.
     raw : RawSolution
         The saved states and solver statistics.
@@ -163,19 +165,17 @@ def variant_setup(setup: Setup, variant: Mapping[str, Any], index: int = 0) -> S
                 f"eigenvalue {float(lam):.3g})",
             )
         ctrl = eqx.tree_at(lambda c: c.reference.d0, ctrl, jnp.asarray(d0))
-        ts_bound = 2.0 * float(lam) / kd_max
+        ts_bound = sample_time_bound(lam, ctrl.gains.Kd)
     return dataclasses.replace(setup, controller=ctrl, q0=q0, z0=z0, ts_bound=ts_bound)
 
 
 def _summary(setup: Setup, raw: RawSolution, name: str) -> dict[str, Any]:
-    forces = setup.disturbances.forces
-    full = evaluate_outputs(make_loop(setup.plant, setup.controller, setup.q0, forces), raw, forces)
+    # The runner's outputs and outcome; the metrics at the nominal knot crossings.
+    full = run_outputs(setup, raw)
     metrics = run_metrics(full, setup.knot_times, setup.controller.reference.approach_time())
     summary: dict[str, Any] = {
         "name": name,
-        "completed": raw.status == "completed",
-        "status": raw.status,
-        "t_end": float(full["t"][-1]) if len(full["t"]) else 0.0,
+        **run_outcome(raw, full),
         **metrics,
         "solver": dict(raw.stats),
     }
@@ -203,7 +203,7 @@ def simulate_batch(
         ``t_end`` or ``output_rate`` changes the saved grid and so recompiles.
     summaries
         Evaluate every output along each trajectory and compute its metrics (as
-        :func:`pathfollow.runner.simulate` does). This costs one pass over the saved
+        :func:`pathfollow.runner.run_setup` does). This costs one pass over the saved
         samples per variant; turn it off to time or keep the raw solve alone.
 
     Returns
@@ -277,11 +277,15 @@ def simulate_setups(
     names = [f"variant-{i}" for i in range(len(setups))] if names is None else list(names)
     if variants is None:
         variants = [{"name": name} for name in names]
+    # On each plant's reduced model, also for a host-loop (MuJoCo) plant: a batch is one
+    # compiled program.
     if isinstance(opts, DigitalOptions):
-        raws = [simulate(s.plant, s.controller, s.start, opts, s.disturbances) for s in setups]
+        raws = [
+            simulate(s.plant.reduced, s.controller, s.start, opts, s.disturbances) for s in setups
+        ]
     else:
         raws = simulate_continuous_batch(
-            [s.plant for s in setups],
+            [s.plant.reduced for s in setups],
             [s.controller for s in setups],
             np.stack([s.q0 for s in setups]),
             np.stack([s.z0 for s in setups]),

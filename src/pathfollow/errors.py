@@ -7,6 +7,8 @@ the CLI exits 1 and keeps the partial trajectory.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 
 class PathfollowError(Exception):
     """Base of every error pathfollow raises on purpose."""
@@ -27,6 +29,50 @@ class InputError(PathfollowError, ValueError):
         self.field = field
         self.message = message
         super().__init__(f"{field}: {message}" if field else message)
+
+
+def not_found_error(
+    field: str,
+    kind: str,
+    name: str,
+    builtins: Sequence[str],
+    *,
+    relative_to: str | None = None,
+) -> InputError:
+    """The error for a name that is neither a built-in (scenario, sweep) nor a file.
+
+    One wording wherever a name or a file is accepted: ``'NAME' is neither a built-in KIND
+    (A, B, ...) nor an existing file [(relative to WHERE)][; did you mean 'A'?]``, the
+    suggestion being the closest built-in name, if any is close.
+
+    Parameters
+    ----------
+    field
+        The field the error names (``"scenario"``, ``"base"``, ``"sweep"``).
+    kind
+        What the built-ins are (``"scenario"``, ``"sweep"``).
+    name
+        The name as given.
+    builtins
+        The built-in names, in the order the message lists them.
+    relative_to
+        Where a relative file name was looked up (``"the sweep file's folder"``).
+
+    Returns
+    -------
+    InputError
+        For the caller to raise.
+    """
+    import difflib
+
+    near = difflib.get_close_matches(name, list(builtins), n=1)
+    hint = f"; did you mean '{near[0]}'?" if near else ""
+    where = f" (relative to {relative_to})" if relative_to else ""
+    return InputError(
+        field,
+        f"'{name}' is neither a built-in {kind} ({', '.join(builtins)}) nor an existing "
+        f"file{where}{hint}",
+    )
 
 
 class GeometryError(InputError):

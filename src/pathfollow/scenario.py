@@ -1,5 +1,7 @@
-"""Scenario files (TOML): schema, validation with clear messages, built-in scenarios.
+"""Scenario files (TOML): loading, checks across fields, built-in scenarios.
 
+The schema is :mod:`pathfollow.scenario_spec` (:class:`~pathfollow.scenario_spec.Scenario`
+and its tables), the wording of validation errors :mod:`pathfollow.scenario_errors`.
 Every field has a default except the path's control points; unknown keys are errors with
 the nearest valid key suggested. Any invalid value raises :class:`InputError` naming the
 field (dotted, list positions in brackets, e.g. ``controller.Kd`` or
@@ -12,555 +14,17 @@ usually means the file does not say what its author meant.
 
 from __future__ import annotations
 
-import difflib
-import json
-import math
 import re
 import tomllib
-from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
-from pydantic import (
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Field,
-    Strict,
-    ValidationError,
-    ValidationInfo,
-    field_validator,
-)
-from pydantic_core import PydanticCustomError
+from pydantic import ValidationError
 
-from pathfollow.errors import InputError
-
-#: pydantic error type of the messages written here: shown as they are, without "got ...".
-_OWN = "pathfollow"
-
-FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-PositiveFloat = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
-StrictInt = Annotated[int, Strict()]
-#: An actuator's effort limit (N m or N): positive, ``inf`` for an unlimited input.
-EffortLimit = Annotated[float, Strict(), Field(gt=0)]
-
-
-def _show(value: Any, limit: int = 60) -> str:
-    """``repr`` of a value, shortened to ``limit`` characters for a one-line message."""
-    shown = repr(value)
-    return shown if len(shown) <= limit else shown[: limit - 3] + "..."
-
-
-def _own_error(message: str) -> PydanticCustomError:
-    # The message travels in ctx: braces in it must not be read as a template.
-    return PydanticCustomError(_OWN, "{message}", {"message": message})
-
-
-def _length(n: int, what: str) -> BeforeValidator:
-    """Check a list's length before pydantic's tuple validation (whose message is obscure)."""
-
-    def check(value: Any) -> Any:
-        if isinstance(value, list | tuple) and len(value) != n:
-            raise _own_error(f"needs {n} values {what}, got {len(value)}: {_show(value)}")
-        return value
-
-    return BeforeValidator(check)
-
-
-Domain = Annotated[tuple[FiniteFloat, FiniteFloat], _length(2, "[a, b] with a < b")]
-Vector3 = Annotated[tuple[FiniteFloat, FiniteFloat, FiniteFloat], _length(3, "[x, y, z]")]
-
-
-def _number_problem(value: Any, positive: bool) -> str | None:
-    """What is wrong with ``value`` as a (positive) finite number, or None."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return f"must be a number, got {_show(value)}"
-    try:
-        x = float(value)
-    except OverflowError:
-        return f"is too large for a float, got {_show(value)}"
-    if not math.isfinite(x):
-        return f"must be finite, got {_show(value)}"
-    if positive and not x > 0:
-        return f"must be > 0, got {_show(value)}"
-    return None
-
-
-def _gain(lengths: tuple[int, ...] | None, what: str) -> Callable[[Any], Any]:
-    """A validator for "one number > 0, or one per axis" (controller gains)."""
-
-    def check(value: Any) -> Any:
-        if isinstance(value, list | tuple):
-            if lengths is not None and len(value) not in lengths:
-                counts = " or ".join(str(n) for n in (1, *lengths))
-                raise _own_error(
-                    f"needs {counts} values ({what}), got {len(value)}: {_show(value)}"
-                )
-            if not value:
-                raise _own_error(f"needs at least one value ({what}), got []")
-            for i, v in enumerate(value):
-                problem = _number_problem(v, positive=True)
-                if problem:
-                    raise _own_error(f"value [{i}] {problem}")
-            return [float(v) for v in value]
-        problem = _number_problem(value, positive=True)
-        if problem:
-            many = f"{lengths[0]} of them" if lengths else "several"
-            raise _own_error(f"{problem}; give one number > 0 or a list of {many} ({what})")
-        return float(value)
-
-    return check
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
-
-
-class PathSpec(_Strict):
-    """``[path]``: the B-spline and its frame."""
-
-    # None only while waypoints stand in for them: scenario_from_mapping fits those.
-    control_points: list[list[FiniteFloat]] | None = None
-    degree: StrictInt = Field(3, ge=1, le=15)
-    domain: Domain = (0.0, 1.0)
-    knots: list[FiniteFloat] | None = None
-    weights: list[PositiveFloat] | None = Field(
-        None,
-        description=(
-            "Rational B-spline (NURBS): one weight > 0 per control point, the path being "
-            "sum N_i w_i P_i / sum N_i w_i. It draws exact circles and arcs: a quarter circle "
-            "is degree 2 with weights [1, 1/sqrt(2), 1] on the corner's three points. Scaling "
-            "all weights alike changes nothing; equal weights give the plain B-spline, bit "
-            "for bit. Not set: the plain B-spline."
-        ),
-    )
-    frame: Literal["frenet", "bishop", "planar"] = "frenet"
-    height: FiniteFloat = 0.0
-    bishop_normal: Vector3 | None = None
-    # Paths from data (docs/paths-from-data.md): fitted into control_points and knots when
-    # the scenario is loaded, then cleared, so a dumped scenario validates again as is.
-    waypoints: list[list[FiniteFloat]] | None = None
-    waypoints_file: str | None = None
-    topic: str | None = None
-    fit: Literal["interpolate", "smooth"] | None = None
-    smoothing: PositiveFloat | None = None
-    control_points_count: StrictInt | None = None
-    parametrization: Literal["centripetal", "chord", "uniform"] | None = None
-    corner_radius: PositiveFloat | None = None
-
-    @field_validator("weights")
-    @classmethod
-    def _one_weight_per_point(cls, value: list[float] | None, info: Any) -> list[float] | None:
-        points = info.data.get("control_points")
-        if value is not None and points is not None and len(value) != len(points):
-            raise _own_error(
-                f"needs one weight per control point ({len(points)} values), got {len(value)}"
-            )
-        return value
-
-
-class RobotSpec(_Strict):
-    """``[robot]``: the model, its parameters and the initial state."""
-
-    model: str = "unicycle-rpr"
-    params: dict[str, FiniteFloat] = Field(default_factory=dict)
-    base: dict[str, Annotated[float, Strict()]] = Field(default_factory=dict)
-    urdf: str | None = None
-    end_effector: str | None = None
-    actuated: list[str] | None = None
-    locked: dict[str, FiniteFloat] = Field(default_factory=dict)
-    wheels: Annotated[list[str], _length(2, "two joint names, right then left")] | None = None
-    # Actuator effort limits: one per input (inf for none), or "urdf" for the URDF's own.
-    effort_limits: list[EffortLimit] | Literal["urdf"] | None = None
-    # URDF robots: {joint: N^2 I_rotor} (kg m^2; kg if prismatic), checked by urdf_robot.
-    armature: dict[str, Annotated[float, Strict()]] = Field(default_factory=dict)
-
-    def parameters(self) -> dict[str, float]:
-        """The table of the model's parameters: ``base`` for URDF robots, else ``params``."""
-        from pathfollow.robot.registry import robot_entry
-
-        return dict(self.base if robot_entry(self.model).params_key == "base" else self.params)
-
-    def urdf_source(self) -> Any:
-        """The :class:`~pathfollow.robot.registry.UrdfSource` of ``model = "urdf"``, else None."""
-        from pathfollow.robot.registry import UrdfSource
-
-        if self.model != "urdf":
-            return None
-        return UrdfSource(
-            urdf=str(self.urdf),
-            end_effector=str(self.end_effector),
-            actuated=tuple(self.actuated) if self.actuated is not None else None,
-            locked=dict(self.locked),
-            wheels=(self.wheels[0], self.wheels[1]) if self.wheels else None,
-        )
-
-    q0: list[FiniteFloat] = Field(
-        default_factory=lambda: [0.0, 0.0, math.pi / 2, math.pi / 4, 1.0, math.pi / 2]
-    )
-    z0: list[FiniteFloat] | None = None
-
-
-class ApproachSpec(_Strict):
-    """``reference.approach``: how d_d goes from d(0) to the offset."""
-
-    kind: Literal["quintic", "exponential"] = "quintic"
-    duration: PositiveFloat = 5.0
-
-
-#: ``reference.udot`` (1/s) when neither it nor ``reference.speed`` is given.
-DEFAULT_UDOT = 0.5
-
-
-class ReferenceSpec(_Strict):
-    """``[reference]``: path-parameter rate or speed, and desired position relative to the path."""
-
-    # At most one of the two (neither: udot = DEFAULT_UDOT). None rather than a default
-    # value, so that a dumped scenario with a speed validates again.
-    udot: PositiveFloat | None = None
-    speed: PositiveFloat | None = None
-    # New scenarios start softly; the paper's (and their variants) set 0: the paper's step.
-    udot_ramp: NonNegativeFloat = 2.0
-    approach: ApproachSpec = Field(default_factory=ApproachSpec)
-    offset: Vector3 = (0.0, 0.0, 0.0)
-
-    @field_validator("speed")
-    @classmethod
-    def _one_of_udot_and_speed(cls, value: float | None, info: ValidationInfo) -> float | None:
-        if value is not None and info.data.get("udot") is not None:
-            raise _own_error(
-                "and reference.udot are both given: give one, the speed in m/s along the "
-                "path or udot, the path parameter's rate in 1/s"
-            )
-        return value
-
-    @property
-    def rate(self) -> float:
-        """``udot`` (1/s), given or the default; for a reference by rate (``speed`` None)."""
-        return DEFAULT_UDOT if self.udot is None else float(self.udot)
-
-    def traverse_time(self, du: float, length: float) -> float:
-        """Time for the frame origin to cross a domain of width ``du`` and arc length
-        ``length`` (m), soft start included: ``du / udot`` or ``length / speed``, plus
-        ``udot_ramp / 2`` (the ramp's lag)."""
-        travel = du / self.rate if self.speed is None else length / self.speed
-        return travel + 0.5 * self.udot_ramp
-
-
-class NullspaceSpec(_Strict):
-    """``controller.nullspace``: a secondary objective descended in the law's null space."""
-
-    gain: NonNegativeFloat = 1.0
-    posture: list[FiniteFloat] | None = None
-    posture_weights: list[NonNegativeFloat] | None = None
-    joint_limits: NonNegativeFloat = 0.0
-    manipulability: NonNegativeFloat = 0.0
-
-
-class GovernorSpec(_Strict):
-    """``controller.governor``: the torque-aware path speed (needs ``robot.effort_limits``)."""
-
-    margin: Annotated[float, Strict(), Field(gt=0, le=1, allow_inf_nan=False)] = 0.9
-    recover: PositiveFloat = 1.0
-    brake: PositiveFloat = 20.0
-
-
-class SpeedProfileSpec(_Strict):
-    """``controller.speed_profile``: a path speed planned before the run (TOPP-RA; needs
-    ``controller.governor`` and the ``profile`` extra)."""
-
-    margin: Annotated[float, Strict(), Field(gt=0, le=1, allow_inf_nan=False)] = 0.8
-    points: Annotated[int, Strict(), Field(ge=10, le=100_000)] = 2000
-
-
-class ControllerSpec(_Strict):
-    """``[controller]``: gains and the way zdot_ref is obtained."""
-
-    Kk: float | list[float] = 50.0
-    Kd: float | list[float] = 500.0
-    zdot_ref: Literal["exact", "backward-difference"] = "exact"
-    sample_time: NonNegativeFloat = 0.0
-    # Run a digital loop whose Ts is above 2 lambda_min(Q*)/k_d (refused otherwise).
-    allow_unstable_sample_time: Annotated[bool, Strict()] = False
-    damping: NonNegativeFloat = 0.0
-    weights: list[PositiveFloat] | None = None
-    nullspace: NullspaceSpec | None = None
-    governor: GovernorSpec | None = None
-    speed_profile: SpeedProfileSpec | None = None
-
-    # Validated by hand before pydantic sees the union: its per-branch errors would report
-    # "not a valid number" for a list with one bad entry.
-    _kk = field_validator("Kk", mode="before")(_gain((3,), "one per path axis"))
-    # Kd's length depends on the robot model: checked in runner.prepare.
-    _kd = field_validator("Kd", mode="before")(_gain(None, "one per velocity in z"))
-
-
-class PayloadSpec(_Strict):
-    """``plant.payload``: a point mass the controller does not know about."""
-
-    mass: NonNegativeFloat
-    at: Literal["end_effector"] = "end_effector"
-
-
-#: ``[plant]`` keys of the MuJoCo plant (``kind = "mujoco"``), with its settings' names.
-MUJOCO_KEYS = (
-    "timestep", "integrator", "friction", "solref", "solimp", "cone", "noslip_iterations",
-    "wheel_contact", "wheel_width", "wheel_inertia", "wheel_mass", "caster_radius", "caster_x",
-    "caster_y",
-)  # fmt: skip
-
-
-class PlantSpec(_Strict):
-    """``[plant]``: the simulated robot, when it is not the controller's model.
-
-    Absent: the plant is the controller's model (``[robot]``). Present: the plant is
-    ``model`` (default ``robot.model``) with ``[robot.params]`` and then ``params`` applied,
-    plus the payload; the controller keeps ``[robot]``. ``kind = "mujoco"`` simulates that
-    robot in MuJoCo (wheels on a floor through contact), with the keys of
-    :data:`MUJOCO_KEYS`.
-    """
-
-    kind: Literal["model", "mujoco"] = "model"
-    model: str | None = None
-    params: dict[str, FiniteFloat] = Field(default_factory=dict)
-    payload: PayloadSpec | None = None
-    timestep: PositiveFloat | None = None
-    integrator: Literal["implicitfast", "RK4", "Euler", "implicit"] | None = None
-    friction: (
-        Annotated[list[NonNegativeFloat], _length(3, "[sliding, torsional, rolling]")] | None
-    ) = None
-    solref: Annotated[list[FiniteFloat], _length(2, "[time constant, damping ratio]")] | None = None
-    solimp: Annotated[list[FiniteFloat], _length(5, "MuJoCo's 5 impedance numbers")] | None = None
-    cone: Literal["pyramidal", "elliptic"] | None = None
-    noslip_iterations: Annotated[int, Strict(), Field(ge=0, le=1000)] | None = None
-    wheel_contact: Literal["point", "cylinder"] | None = None
-    wheel_width: PositiveFloat | None = None
-    wheel_inertia: PositiveFloat | None = None
-    wheel_mass: PositiveFloat | None = None
-    caster_radius: PositiveFloat | None = None
-    caster_x: list[FiniteFloat] | None = None
-    caster_y: list[FiniteFloat] | None = None
-
-    def mujoco_settings(self) -> dict[str, Any]:
-        """The MuJoCo keys given, as ``MujocoSettings`` arguments (tuples for lists)."""
-        out = {}
-        for key in MUJOCO_KEYS:
-            value = getattr(self, key)
-            if value is not None:
-                out[key] = tuple(value) if isinstance(value, list) else value
-        return out
-
-
-class ForceSpec(_Strict):
-    """``[[disturbances.force]]``: a generalized force on the plant over a time window."""
-
-    value: list[FiniteFloat]
-    start: NonNegativeFloat = 0.0
-    duration: PositiveFloat | None = None
-
-
-NonNegativeGain = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
-
-
-class DisturbancesSpec(_Strict):
-    """``[disturbances]``: measurement noise, computation delay and external forces."""
-
-    seed: StrictInt = Field(0, ge=0)
-    noise_q: NonNegativeGain | list[NonNegativeGain] = 0.0
-    noise_z: NonNegativeGain | list[NonNegativeGain] = 0.0
-    delay_samples: StrictInt = Field(0, ge=0, le=100)
-    force: list[ForceSpec] = Field(default_factory=list)
-
-
-class SimulationSpec(_Strict):
-    """``[simulation]``: integration and output settings."""
-
-    output_rate: PositiveFloat = 1000.0
-    rtol: Annotated[float, Strict(), Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-8
-    atol: PositiveFloat = 1e-10
-    solver: Literal[
-        "kencarp5-linear",
-        "kencarp5",
-        "kencarp4",
-        "kencarp3",
-        "kvaerno5",
-        "kvaerno4",
-        "kvaerno3",
-        "tsit5",
-        "dopri8",
-    ] = "kencarp5-linear"
-    # ~400 us a step: 10^7 steps per segment is already over an hour.
-    max_steps: StrictInt = Field(200_000, gt=0, le=10_000_000)
-    max_samples: StrictInt = Field(100_000_000, gt=0)
-    velocity_error_weight: Annotated[float, Strict(), Field(gt=0, le=1, allow_inf_nan=False)] = 1e-3
-    t_end: PositiveFloat | None = None
-    plant_step: PositiveFloat = 1e-4
-    max_path_error: PositiveFloat = 10.0
-
-
-class Scenario(_Strict):
-    """A whole scenario file (docs/scenarios.md)."""
-
-    name: str = "scenario"
-    description: str = ""
-    path: PathSpec
-    robot: RobotSpec = Field(default_factory=RobotSpec)
-    reference: ReferenceSpec = Field(default_factory=ReferenceSpec)
-    controller: ControllerSpec = Field(default_factory=ControllerSpec)
-    simulation: SimulationSpec = Field(default_factory=SimulationSpec)
-    plant: PlantSpec | None = None
-    disturbances: DisturbancesSpec = Field(default_factory=DisturbancesSpec)
-
-    def run_duration(self, length: float | None = None) -> float:
-        """``t_end``: given, or the time the frame origin needs to cross the domain.
-
-        ``length`` is the path's arc length (m), needed with ``reference.speed``
-        (:func:`pathfollow.runner.prepare` measures it).
-        """
-        if self.simulation.t_end is not None:
-            return float(self.simulation.t_end)
-        a, b = self.path.domain
-        if self.path.knots is not None:
-            a, b = _knot_domain(self.path.knots, self.path.degree, len(self.path.control_points))
-        if self.reference.speed is not None and length is None:
-            raise ValueError("run_duration needs the path's arc length with reference.speed")
-        return self.reference.traverse_time(b - a, math.nan if length is None else length)
-
-
-def _knot_domain(knots: list[float], degree: int, n_points: int) -> tuple[float, float]:
-    if len(knots) != n_points + degree + 1:
-        return float(knots[0]), float(knots[-1])
-    return float(knots[degree]), float(knots[n_points])
-
-
-_HINTS: dict[str, str] = {
-    "path": "a [path] table with control_points = [[x, y, z], ...] or waypoints",
-    "path.control_points": "a list of points, each [x, y] or [x, y, z]",
-}
-
-
-def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:
-    """The pydantic model that owns the field at ``loc`` (for key suggestions)."""
-    current: Any = model
-    for part in loc:
-        fields = getattr(current, "model_fields", None)
-        if fields is None or part not in fields:
-            return current if fields is not None else None
-        ann = fields[part].annotation
-        current = next(
-            (
-                a
-                for a in getattr(ann, "__args__", (ann,))
-                if isinstance(a, type) and issubclass(a, BaseModel)
-            ),
-            ann,
-        )
-    return current
-
-
-def _real_loc(data: Any, loc: tuple[Any, ...], missing: bool) -> list[str | int]:
-    """The parts of pydantic's ``loc`` that exist in the input (drops union branch tags).
-
-    pydantic puts names such as ``"constrained-float"`` or ``"list[float]"`` into the
-    location of errors inside unions; walking the input tells them apart from real keys,
-    whatever characters a user's key contains.
-    """
-    parts: list[str | int] = []
-    current = data
-    for i, part in enumerate(loc):
-        in_dict = isinstance(current, dict) and part in current
-        in_list = (
-            isinstance(current, list | tuple)
-            and isinstance(part, int)
-            and -len(current) <= part < len(current)
-        )
-        if in_dict or in_list:
-            current = current[part]
-        elif not (missing and i == len(loc) - 1):  # the missing key itself is kept
-            continue
-        parts.append(part)
-    return parts
-
-
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def field_name(parts: list[str | int] | tuple[str | int, ...]) -> str:
-    """Dotted field name with list positions in brackets: ``path.control_points[0][2]``.
-
-    Keys that are not bare TOML keys (empty, spaces, dots, other characters) are quoted as
-    TOML would: ``robot.params."wheel radius"``.
-    """
-    text = ""
-    for part in parts:
-        if isinstance(part, int):
-            text += f"[{part}]"
-            continue
-        key = part if _BARE_KEY.match(part) else json.dumps(part, ensure_ascii=False)
-        text += f".{key}" if text else key
-    return text
-
-
-def _expected_choices(err: dict[str, Any]) -> list[str]:
-    return re.findall(r"'([^']*)'", str(err.get("ctx", {}).get("expected", "")))
-
-
-def _describe(err: dict[str, Any], data: Any) -> tuple[str, str]:
-    """``(field, message)`` for one pydantic error, in the project's wording."""
-    kind = err["type"]
-    parts = _real_loc(data, tuple(err["loc"]), missing=kind == "missing")
-    field = field_name(parts)
-    value = err.get("input")
-    got = f", got {_show(value)}"
-    ctx = err.get("ctx", {}) or {}
-    if kind == _OWN:
-        return field, str(ctx.get("message", err["msg"]))
-    if kind == "extra_forbidden":
-        parent = _model_at(Scenario, tuple(p for p in parts[:-1] if isinstance(p, str)))
-        valid = list(parent.model_fields) if parent is not None else []
-        near = difflib.get_close_matches(str(parts[-1]), valid, n=1)
-        hint = f"; did you mean '{near[0]}'?" if near else f"; valid keys: {', '.join(valid)}"
-        return field, f"unknown key{hint}"
-    if kind == "missing":
-        hint = _HINTS.get(field)
-        return field, "is required" + (f": {hint}" if hint else "")
-    if kind == "literal_error":
-        choices = _expected_choices(err)
-        near = difflib.get_close_matches(str(value), choices, n=1)
-        hint = f"; did you mean '{near[0]}'?" if near else ""
-        return field, f"must be one of {', '.join(map(repr, choices))}{got}{hint}"
-    simple = {
-        "finite_number": "must be a finite number (no nan or inf)",
-        "float_type": "must be a number",
-        "float_parsing": "must be a number",
-        "int_type": "must be an integer (like 3, without a decimal point)",
-        "int_parsing": "must be an integer",
-        "int_from_float": "must be an integer (like 3, without a decimal point)",
-        "string_type": "must be a string (in quotes)",
-        "list_type": "must be a list [ ... ]",
-        "tuple_type": "must be a list [ ... ]",
-        "dict_type": "must be a table",
-        "model_type": "must be a table",
-        "model_attributes_type": "must be a table",
-    }
-    if kind in simple:
-        return field, simple[kind] + got
-    bounds = {
-        "greater_than": (">", "gt"),
-        "greater_than_equal": (">=", "ge"),
-        "less_than": ("<", "lt"),
-        "less_than_equal": ("<=", "le"),
-    }
-    if kind in bounds:
-        op, key = bounds[kind]
-        limit = ctx.get(key)
-        shown_limit = f"{limit:g}" if isinstance(limit, int | float) else str(limit)
-        return field, f"must be {op} {shown_limit}{got}"
-    msg = str(err["msg"])
-    msg = msg.removeprefix("Value error, ")
-    return field, f"{msg[:1].lower() + msg[1:]}{got}"
+from pathfollow.errors import InputError, not_found_error
+from pathfollow.scenario_errors import describe_error
+from pathfollow.scenario_spec import MUJOCO_KEYS, PlantSpec, RobotSpec, Scenario, show_value
 
 
 def _name_problem(name: str) -> str | None:
@@ -580,7 +44,7 @@ def _check_name(name: str) -> None:
     problem = _name_problem(name)
     if problem:
         raise InputError(
-            "name", f"{problem} (it names the result folder results/<name>), got {_show(name)}"
+            "name", f"{problem} (it names the result folder results/<name>), got {show_value(name)}"
         )
 
 
@@ -631,7 +95,8 @@ def _check_mujoco(scenario: Scenario) -> None:
     # At load, before anything is built: a bad setting would otherwise surface in the
     # middle of a run as MuJoCo's own warning (and a MUJOCO_LOG.TXT in the cwd).
     try:
-        from pathfollow.sim.mujoco_model import MujocoSettings, check_stepping
+        from pathfollow.sim.mujoco_model import check_stepping
+        from pathfollow.sim.mujoco_settings import MujocoSettings
     except ImportError:
         raise InputError(
             "plant.kind", "\"mujoco\" needs MuJoCo: pip install 'pathfollow[mujoco]'"
@@ -713,11 +178,11 @@ def scenario_from_mapping(data: dict[str, Any], source: str = "scenario") -> Sce
         Naming the first offending field, its value and what would be valid.
     """
     if not isinstance(data, dict):
-        raise InputError(source, f"must be a TOML table, got {_show(data)}")
+        raise InputError(source, f"must be a TOML table, got {show_value(data)}")
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        field, message = _describe(exc.errors()[0], data)
+        field, message = describe_error(exc.errors()[0], data)
         raise InputError(field, message) from None
     _check_name(scenario.name)
     scenario = _fit_waypoints(scenario)
@@ -773,13 +238,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         return scenario_from_mapping(data, text_name)
     path = Path(text_name)
     if not text_name.strip() or not path.exists():
-        near = difflib.get_close_matches(text_name, builtin_names(), n=1)
-        hint = f"; did you mean '{near[0]}'?" if near else ""
-        raise InputError(
-            "scenario",
-            f"'{text_name}' is neither a built-in scenario ({', '.join(builtin_names())}) "
-            f"nor an existing file{hint}",
-        )
+        raise not_found_error("scenario", "scenario", text_name, builtin_names())
     if path.is_dir():
         raise InputError("scenario", f"'{text_name}' is a folder, not a TOML file")
     try:

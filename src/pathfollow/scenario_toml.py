@@ -1,7 +1,7 @@
 """A validated scenario written back as a scenario file (TOML), every default filled in.
 
 :func:`dump_scenario` is the inverse of :func:`pathfollow.scenario.load_scenario` for a
-:class:`~pathfollow.scenario.Scenario`: loading its text gives an equal scenario. A run
+:class:`~pathfollow.scenario_spec.Scenario`: loading its text gives an equal scenario. A run
 folder keeps its run's scenario this way (:mod:`pathfollow.run_folder`), as a file a user
 can read, diff and run again. TOML has no null: absent optional fields (``None``) are left
 out, which is what they default to.

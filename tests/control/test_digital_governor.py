@@ -21,7 +21,7 @@ import pathfollow  # noqa: F401  (tests/conftest.py calls configure())
 from pathfollow.control.governor import SpeedGovernor
 from pathfollow.control.realtime import RealTimeController
 from pathfollow.errors import InputError
-from pathfollow.runner import prepare, simulate
+from pathfollow.runner import prepare, run_setup
 from pathfollow.scenario import load_scenario, scenario_from_mapping
 from pathfollow.sim.host_loop import RK4HostPlant, simulate_host
 
@@ -96,12 +96,12 @@ def test_governor_step_is_exact_for_recovery_and_braking(s):
 
 @pytest.fixture(scope="module")
 def ungoverned_run():
-    return simulate(_digital(governor=False))
+    return run_setup(_digital(governor=False))
 
 
 @pytest.fixture(scope="module")
 def governed_run():
-    return simulate(_digital())
+    return run_setup(_digital())
 
 
 @pytest.mark.slow
@@ -183,8 +183,8 @@ def test_real_time_step_equals_the_governed_digital_loop(governed_run):
 def test_governor_that_never_acts_leaves_the_digital_run_unchanged():
     """Limits far beyond any demand: s stays 1 and the run is the ungoverned one."""
     wide = LIMITS * 1e3
-    governed = simulate(_digital(limits=wide, t_end=0.3))
-    bare = simulate(_digital(governor=False, limits=wide, t_end=0.3))
+    governed = run_setup(_digital(limits=wide, t_end=0.3))
+    bare = run_setup(_digital(governor=False, limits=wide, t_end=0.3))
     assert governed.summary["completed"] and bare.summary["completed"]
     assert np.all(governed.trajectory["speed_factor"] == 1.0)
     for key in ("q", "z", "path_param"):
@@ -201,7 +201,7 @@ def test_governed_host_loop_equals_the_compiled_loop():
     model behind the host interface it is the compiled loop's run."""
     setup = _digital(t_end=0.05)
     c, start = setup.controller, (setup.q0, setup.z0, setup.u0)
-    raw = simulate(setup).raw
+    raw = run_setup(setup).raw
     host = simulate_host(RK4HostPlant(setup.plant.model, max_step=TS), c, *start, setup.options)
     assert raw.status == host.status == "completed"
     assert host.ys.shape == raw.ys.shape == (len(raw.ts), 6 + 5 + 2)
@@ -219,7 +219,7 @@ def test_mujoco_plant_runs_governed_as_its_reduced_model_twin():
     data["reference"]["udot"] = 1.0
     data["controller"]["governor"] = {"margin": 0.9}
     data["simulation"]["t_end"] = 2.6
-    run = simulate(prepare(scenario_from_mapping(data)))
+    run = run_setup(prepare(scenario_from_mapping(data)))
     traj, twin = run.trajectory, run.twin.trajectory
     assert run.summary["completed"] and run.summary["plant"]["kind"] == "mujoco"
     assert run.summary["plant"]["model_twin"]["max_end_effector_distance_m"] < 5e-3

@@ -26,7 +26,7 @@ from pathfollow.control.laws import dynamic_torques
 from pathfollow.errors import InputError
 from pathfollow.robot import G_f
 from pathfollow.robot.reduction import forward_dynamics
-from pathfollow.runner import prepare, simulate
+from pathfollow.runner import prepare, run_setup
 from pathfollow.scenario import load_scenario, scenario_from_mapping
 from pathfollow.sim.outputs import lyapunov_terms
 
@@ -91,7 +91,7 @@ def test_rate_is_the_recovery_clipped_into_the_admissible_interval(tau0, tau_s, 
 @pytest.fixture(scope="module")
 def limited_run():
     """paper-k4-limits over its first 4 s: the governor slows the path near t = 2.4 s."""
-    return simulate(prepare(_scenario("paper-k4-limits", simulation={"t_end": 4.0})))
+    return run_setup(prepare(_scenario("paper-k4-limits", simulation={"t_end": 4.0})))
 
 
 @pytest.fixture(scope="module")
@@ -234,7 +234,7 @@ def test_saturating_plant_moves_under_the_saturated_torques():
         # central differences of the saved z.
         simulation={"t_end": 0.3, "output_rate": 20000.0},
     )
-    run = simulate(prepare(sc))
+    run = run_setup(prepare(sc))
     traj, summary = run.trajectory, run.summary
     assert np.all(np.abs(traj["controls"]) <= limits)
     over = np.abs(traj["controls_demanded"]) > limits
@@ -313,7 +313,7 @@ def test_digital_loop_applies_the_saturated_torque():
         controller={"sample_time": 1e-4},
         simulation={"t_end": 0.05},
     )
-    run = simulate(prepare(sc))
+    run = run_setup(prepare(sc))
     traj = run.trajectory
     u = traj["controls"]
     assert np.all(np.abs(u) <= np.asarray(limits))

@@ -149,11 +149,11 @@ def test_profile_rate_and_its_derivative_follow_the_pchip_of_udot_squared() -> N
 
 
 def test_profile_study_variants_drop_what_they_compare() -> None:
-    from pathfollow.profile_study import DEFAULT_SCENARIO, variant
+    from pathfollow.studies.speed_profile import DEFAULT_SCENARIO, variant_scenario
 
-    full = variant(DEFAULT_SCENARIO, "profile")
-    gov = variant(DEFAULT_SCENARIO, "governor")
-    free = variant(DEFAULT_SCENARIO, "unlimited")
+    full = variant_scenario(DEFAULT_SCENARIO, "profile")
+    gov = variant_scenario(DEFAULT_SCENARIO, "governor")
+    free = variant_scenario(DEFAULT_SCENARIO, "unlimited")
     assert full.controller.speed_profile is not None and full.controller.governor is not None
     assert gov.controller.speed_profile is None and gov.controller.governor is not None
     assert gov.robot.effort_limits == full.robot.effort_limits
@@ -161,7 +161,7 @@ def test_profile_study_variants_drop_what_they_compare() -> None:
     # Everything else is the same scenario.
     assert free.path == full.path and free.reference == full.reference
     with pytest.raises(InputError) as err:
-        variant("paper-k4-limits", "governor")
+        variant_scenario("paper-k4-limits", "governor")
     assert err.value.field == "scenario"
 
 
@@ -191,13 +191,13 @@ def test_profile_in_the_governed_digital_loop() -> None:
     s sigma(t) P(u) from sample to sample, and every held torque stays within the
     governor's margin (paper-k4-limits, Ts = 0.2 ms, past t = 2.41 s where the nominal
     speed asks 1.9x the left wheel's limit)."""
-    from pathfollow.runner import simulate
+    from pathfollow.runner import run_setup
 
     ts = 2e-4
     data = load_scenario("paper-k4-limits").model_dump(exclude_none=True)
     data["controller"] |= {"sample_time": ts, "speed_profile": {"margin": 0.8, "points": 400}}
     data["simulation"] |= {"t_end": 2.6, "output_rate": 1.0 / ts}
-    run = simulate(prepare(scenario_from_mapping(data)))
+    run = run_setup(prepare(scenario_from_mapping(data)))
     assert run.summary["completed"]
     traj, ctrl = run.trajectory, run.setup.controller
     assert run.summary["actuators"]["max_demand_ratio"] <= 0.9 + 1e-9

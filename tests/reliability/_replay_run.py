@@ -1,10 +1,11 @@
 """Harness of the interruption tests: the real ``pathfollow`` CLI without the compile.
 
 Usage: ``python _replay_run.py SOURCE -- ARGS...``. Runs ``pathfollow.cli.main(ARGS)``
-with :func:`pathfollow.runner.simulate` replaced by a replay of the finished run in
-SOURCE (its trajectory with ``d`` shifted by 1 m, so the new files differ from the old
-ones). Everything else (validation, set-up, result and figure writing, signal handling,
-exit codes) is the real code path; only the minutes-long compilation is skipped.
+with :func:`pathfollow.runner.run_setup` replaced, where ``run_scenario`` looks it up
+(:mod:`pathfollow.runner.pipeline`), by a replay of the finished run in SOURCE (its
+trajectory with ``d`` shifted by 1 m, so the new files differ from the old ones).
+Everything else (validation, set-up, result and figure writing, signal handling, exit
+codes) is the real code path; only the minutes-long compilation is skipped.
 """
 
 from __future__ import annotations
@@ -46,5 +47,5 @@ def _replay(source: Path) -> Any:
 
 if __name__ == "__main__":
     sep = sys.argv.index("--")
-    runner.simulate = _replay(Path(sys.argv[1]))
+    runner.pipeline.run_setup = _replay(Path(sys.argv[1]))
     main(sys.argv[sep + 1 :])

@@ -116,7 +116,7 @@ def test_sigint_in_process_exits_130_with_one_line(
         time.sleep(5)  # the handler raises long before this ends
         raise AssertionError("the signal did not interrupt")
 
-    monkeypatch.setattr(runner, "prepare", prepare)
+    monkeypatch.setattr(runner.pipeline, "prepare", prepare)
     before = signal.getsignal(signal.SIGINT)
     # Whatever started pytest (a background job ignores SIGINT), give main() the default.
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -197,7 +197,7 @@ def prepare(scenario):
     os.kill(os.getpid(), signal.SIGTERM)
     time.sleep(5)
 
-runner.prepare = prepare
+runner.pipeline.prepare = prepare
 main(["run", sys.argv[1], "--out", sys.argv[2]])
 """
 
@@ -221,7 +221,7 @@ def test_keyboard_interrupt_inside_a_command_is_not_exit_0(
     def prepare(scenario: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(runner, "prepare", prepare)
+    monkeypatch.setattr(runner.pipeline, "prepare", prepare)
     file = write_scenario(tmp_path, BASE)
     code, _, err = run_cli(["run", str(file), "--out", str(tmp_path / "out")], capsys)
     assert code == 130

@@ -2,7 +2,7 @@
 
 A valid scenario would start a minutes-long simulation, so these tests stop right before
 it: the API test calls ``load_scenario`` + ``runner.prepare`` (validation and set-up);
-the CLI test runs ``pathfollow run`` with ``runner.simulate`` replaced by a stub that
+the CLI test runs ``pathfollow run`` with ``runner.run_setup`` replaced by a stub that
 fails with a :class:`NumericalError` (exit 1).
 """
 
@@ -165,7 +165,7 @@ def test_cli_never_crashes(content: bytes) -> None:
         tempfile.TemporaryDirectory() as folder,
         pytest.MonkeyPatch.context() as mp,
     ):
-        mp.setattr(runner, "simulate", _stub_simulate)
+        mp.setattr(runner.pipeline, "run_setup", _stub_simulate)
         file = _write(folder, content)
         out = Path(folder) / "out"
         err = io.StringIO()

@@ -308,7 +308,7 @@ def test_invalid_input_is_one_line_exit_2_and_writes_nothing(
     # Default output folders (results/...) are relative: keep them inside tmp_path.
     monkeypatch.chdir(tmp_path)
     # An input wrongly accepted would start a minutes-long simulation: fail at once instead.
-    monkeypatch.setattr(runner, "simulate", _must_not_simulate)
+    monkeypatch.setattr(runner.pipeline, "run_setup", _must_not_simulate)
     args = case.build(tmp_path)
     before = listing(tmp_path)
     code, _, err = run_cli(args, capsys)

@@ -67,7 +67,7 @@ def _must_not_simulate(setup: object) -> None:
 def _in_tmp(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     # The working directory is where MuJoCo would drop its log.
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(runner, "simulate", _must_not_simulate)
+    monkeypatch.setattr(runner.pipeline, "run_setup", _must_not_simulate)
 
 
 @FAST
@@ -158,8 +158,8 @@ def test_solimp_out_of_mujocos_ranges_is_refused(
 
 def _plant(friction: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> Any:
     from pathfollow.robot import unicycle_rpr
-    from pathfollow.sim.mujoco_model import MujocoSettings
     from pathfollow.sim.mujoco_plant import MujocoPlant
+    from pathfollow.sim.mujoco_settings import MujocoSettings
 
     plant = MujocoPlant(unicycle_rpr(), MujocoSettings(friction=friction), record=True)
     plant.reset(np.array([0.0, 0.0, 1.57, 0.78, 1.0, 1.57]), np.zeros(5))
@@ -190,7 +190,7 @@ def test_a_mujoco_instability_is_blamed_on_the_plant_settings_not_the_sample_tim
         warnings=["Nan, Inf or huge value in QACC at DOF 6. The simulation is unstable."],
     )
     options = DigitalOptions(t_end=1.0, sample_time=TS, output_rate=1000.0)
-    setup = SimpleNamespace(options=options, host_plant=host, ts_bound=3.4e-3, u0=0.0)
+    setup = SimpleNamespace(options=options, plant=host, ts_bound=3.4e-3, u0=0.0)
     raw = SimpleNamespace(t_fail=0.005, status="diverged")
     traj = {"t": np.array([0.0, 0.005]), "path_param": np.array([0.0, 1e-3])}
     message = runner.failure_message(setup, raw, traj)  # type: ignore[arg-type]

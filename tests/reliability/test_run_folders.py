@@ -46,7 +46,7 @@ from pathfollow.run_folder import (
     save_scenario,
 )
 from pathfollow.scenario import builtin_names, load_scenario, scenario_from_mapping
-from pathfollow.viz import html_report
+from pathfollow.viz.html_report import run_page
 
 #: A one-joint arm (the shape of tests/robot/test_urdf_model.py's): inputs tau_R, tau_L,
 #: tau_shoulder, n_q = 4; nothing like paper-k4's unicycle-rpr.
@@ -207,7 +207,7 @@ def _user_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
         traj = _trajectory(11, model.n_q, len(model.labels.u))
         return runner.RunResult(setup, traj, summary, None)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(runner, "simulate", simulate)
+    monkeypatch.setattr(runner.pipeline, "run_setup", simulate)
     out = tmp_path / "paper-k4"
     runner.run_scenario(file, out, figures=False, animation=False)
     shutil.rmtree(mine)
@@ -220,13 +220,13 @@ def test_a_user_scenario_named_like_a_builtin_is_reported_with_its_own_path_and_
 ) -> None:
     out = _user_run(tmp_path, monkeypatch)
     seen: dict[str, Any] = {}
-    real_figure = html_report._run_figure
+    real_figure = run_page._run_figure
 
     def spy(tr: Any, summary: Any, **kw: Any) -> Any:
         seen.update(kw)
         return real_figure(tr, summary, **kw)
 
-    monkeypatch.setattr(html_report, "_run_figure", spy)
+    monkeypatch.setattr(run_page, "_run_figure", spy)
     code, _, err = run_cli(["report", str(out)], capsys)
     assert code == 0, err
     # The user's robot (a one-joint arm from the copied URDF), not unicycle-rpr ...

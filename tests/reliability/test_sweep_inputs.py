@@ -26,10 +26,12 @@ from hypothesis import strategies as st
 
 from pathfollow.errors import InputError, Interrupted, PathfollowError
 from pathfollow.scenario import scenario_from_mapping
-from pathfollow.sweep import definition, sweep_from_mapping
-from pathfollow.sweep.definition import MAX_VARIANTS, variant_id
-from pathfollow.sweep.execution import default_workers, run_sweep
+from pathfollow.sweep import sweep_from_mapping, variant_ids
+from pathfollow.sweep.cluster import default_workers
+from pathfollow.sweep.execution import run_sweep
 from pathfollow.sweep.results import row_schema, write_rows, write_sweep_json
+from pathfollow.sweep.spec import MAX_VARIANTS
+from pathfollow.sweep.variant_ids import variant_id
 
 SHORT = {"simulation": {"t_end": 0.05, "output_rate": 200.0}}
 SETTINGS = settings(
@@ -113,7 +115,7 @@ def test_a_large_grid_expands_lazily_with_the_ids_of_whole_validation():
 def test_assembled_ids_equal_whole_validation(monkeypatch, kd, offset):
     axes = {"controller.Kd": {"values": kd}, "reference.offset": {"values": offset}}
     exact = sweep_from_mapping(_data(axes))
-    monkeypatch.setattr(definition, "FULL_CHECK", 0)
+    monkeypatch.setattr(variant_ids, "FULL_CHECK", 0)
     fast = sweep_from_mapping(_data(axes))
     assert [v.id for v in fast.variants] == [v.id for v in exact.variants]
     assert fast.duplicates == exact.duplicates
@@ -172,9 +174,9 @@ def _free_port() -> int:
 
 
 def test_an_unreachable_scheduler_is_exit_1_and_leaves_no_sweep_json(tmp_path, capsys, monkeypatch):
-    from pathfollow.sweep import execution
+    from pathfollow.sweep import cluster
 
-    monkeypatch.setattr(execution, "CONNECT_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1.0)
     sweep = _write_sweep(tmp_path, KD)
     out = tmp_path / "out"
     address = f"tcp://127.0.0.1:{_free_port()}"
@@ -186,10 +188,10 @@ def test_an_unreachable_scheduler_is_exit_1_and_leaves_no_sweep_json(tmp_path, c
 
 
 def test_local_cluster_listens_on_loopback_only():
-    from pathfollow.sweep import execution
+    from pathfollow.sweep import cluster
 
-    assert execution.LOOPBACK == "127.0.0.1"
-    source = Path(execution.__file__).read_text(encoding="utf-8")
+    assert cluster.LOOPBACK == "127.0.0.1"
+    source = Path(cluster.__file__).read_text(encoding="utf-8")
     assert 'dashboard_address=f"{LOOPBACK}:0"' in source and "host=LOOPBACK" in source
 
 

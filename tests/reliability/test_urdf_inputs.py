@@ -2,7 +2,7 @@
 stderr naming the file, the joint or link and the attribute, no traceback, nothing written.
 
 Both routes are tried: ``pathfollow robot FILE`` and ``pathfollow run`` of a scenario with
-``model = "urdf"``. Nothing here compiles a closed loop (``runner.simulate`` is replaced by
+``model = "urdf"``. Nothing here compiles a closed loop (``runner.run_setup`` is replaced by
 a failure: an input wrongly accepted would otherwise start a run).
 """
 
@@ -115,7 +115,7 @@ def _must_not_simulate(setup: object) -> None:
 @pytest.fixture(autouse=True)
 def _no_runs(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(runner, "simulate", _must_not_simulate)
+    monkeypatch.setattr(runner.pipeline, "run_setup", _must_not_simulate)
 
 
 def urdf_scenario(folder: Path, urdf: Path, **plant: object) -> Path:
@@ -292,11 +292,11 @@ def test_plant_params_on_a_urdf_robot_with_its_own_base_blame_plant_params(
 
 
 def test_plant_params_gravity_on_a_urdf_robot_is_accepted(tmp_path: Path) -> None:
-    from pathfollow.scenario import load_scenario
+    from pathfollow.scenario import load_scenario, robot_model
 
     urdf = write_urdf(tmp_path, wheeled(2))
     scenario = load_scenario(urdf_scenario(tmp_path, urdf, params={"gravity": 9.0}))
-    plant = runner._plant(scenario, runner.robot_model(scenario))
+    plant = runner.assembly._plant(scenario, robot_model(scenario))
     assert float(plant.model.gravity()[2]) == pytest.approx(-9.0)
 
 

@@ -149,7 +149,7 @@ def test_a_digital_run_beyond_the_sample_time_bound_is_refused_before_it_compile
     fixes, exit 2, in seconds and without simulating (simulate is a trap here)."""
     from importlib import resources
 
-    monkeypatch.setattr(runner, "simulate", _no_simulation)
+    monkeypatch.setattr(runner.pipeline, "run_setup", _no_simulation)
     text = (resources.files("pathfollow") / "scenarios" / "paper-k4-digital.toml").read_text()
     file = tmp_path / "digital.toml"
     file.write_text(text.replace("allow_unstable_sample_time = true", ""))
@@ -224,10 +224,10 @@ def test_armature_reaches_the_mujoco_plant_and_the_bound_of_a_scenario():
     geared = runner.prepare(scenario_from_mapping(data))
     assert bare.ts_bound == pytest.approx(0.684e-3, rel=1e-3)
     assert geared.ts_bound > 1.5 * bare.ts_bound
-    m = geared.host_plant.model
+    m = geared.plant.model
     for name in ("wrist_2_joint", "wrist_3_joint"):
         joint = mujoco.mj_name2id(
             m, mujoco.mjtObj.mjOBJ_JOINT, name.replace("_joint", "_link_joint")
         )
         assert m.dof_armature[m.jnt_dofadr[joint]] == 0.02
-    assert bare.host_plant.model.dof_armature.max() == 0.0
+    assert bare.plant.model.dof_armature.max() == 0.0

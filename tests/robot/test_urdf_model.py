@@ -14,7 +14,8 @@ from pathfollow.robot.builtin_urdf import tiago, ur5_on_base
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.robot.reduction import reduced_mass_matrix
 from pathfollow.robot.urdf import to_urdf
-from pathfollow.robot.urdf_robot import BaseParams, urdf_robot
+from pathfollow.robot.urdf_base import BaseParams
+from pathfollow.robot.urdf_robot import urdf_robot
 from pathfollow.robot.urdf_tree import read_urdf
 from pathfollow.scenario import load_scenario, scenario_from_mapping
 

@@ -31,7 +31,8 @@ from pathfollow.robot.reduction import (
     reduced_mass_matrix,
 )
 from pathfollow.robot.urdf import to_urdf
-from pathfollow.robot.urdf_robot import BaseParams, urdf_robot
+from pathfollow.robot.urdf_base import BaseParams
+from pathfollow.robot.urdf_robot import urdf_robot
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (PyPI 'pin', extra [pinocchio]) absent")
 

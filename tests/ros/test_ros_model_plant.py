@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from pathfollow.ros.model_plant import SampledModelPlant
-from pathfollow.runner import robot_model
-from pathfollow.scenario import load_scenario
+from pathfollow.scenario import load_scenario, robot_model
 from pathfollow.sim.host_loop import RK4HostPlant
 
 

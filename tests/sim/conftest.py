@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 import pathfollow  # noqa: F401
-from pathfollow.runner import prepare, simulate
+from pathfollow.runner import prepare, run_setup
 from pathfollow.scenario import load_scenario, scenario_from_mapping
 
 
@@ -26,7 +26,7 @@ def short_scenario(t_end: float = 0.3, **changes) -> dict:
 @pytest.fixture(scope="session")
 def paper_k4_run():
     """The paper's C3 case, continuous controller, the whole 40 s."""
-    return simulate(prepare(load_scenario("paper-k4")))
+    return run_setup(prepare(load_scenario("paper-k4")))
 
 
 @pytest.fixture(scope="session")
@@ -34,7 +34,7 @@ def digital_1ms_run():
     """paper-k4 under the digital controller at Ts = 1 ms (expected to diverge)."""
     setup = prepare(load_scenario("paper-k4-digital"))
     setup = dataclasses.replace(setup, options=dataclasses.replace(setup.options, t_end=2.0))
-    return simulate(setup)
+    return run_setup(setup)
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import pytest
 
 from pathfollow.batch import VARIANT_KEYS, simulate_batch, variant_setup
 from pathfollow.errors import InputError
-from pathfollow.runner import prepare, simulate
+from pathfollow.runner import prepare, run_setup
 from pathfollow.scenario import scenario_from_mapping
 
 Q0 = [0.05, -0.03, 1.55, 0.8, 0.95, 1.6]
@@ -27,7 +27,7 @@ def batch(short_setup):
 def test_each_variant_equals_its_single_run(short_setup, batch):
     assert [r.summary["name"] for r in batch] == [v["name"] for v in VARIANTS]
     for i, result in enumerate(batch):
-        alone = simulate(variant_setup(short_setup, VARIANTS[i], i))
+        alone = run_setup(variant_setup(short_setup, VARIANTS[i], i))
         assert result.completed and alone.completed, i
         # Same saved grid, same states to ~1e-9 (vmap may reorder floating-point work).
         assert np.array_equal(result.raw.ts, alone.raw.ts)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pathfollow.runner import simulate
+from pathfollow.runner import run_setup
 
 pytestmark = pytest.mark.slow
 
@@ -71,7 +71,7 @@ def test_digital_1ms_diverges_with_a_clear_message(digital_1ms_run):
 
 
 def test_same_input_same_output_bit_for_bit(short_setup):
-    a = simulate(short_setup).trajectory
-    b = simulate(short_setup).trajectory
+    a = run_setup(short_setup).trajectory
+    b = run_setup(short_setup).trajectory
     for key in a:
         assert a[key].tobytes() == b[key].tobytes(), key

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax.numpy as jnp
@@ -27,14 +28,11 @@ from pathfollow.robot.urdf_robot import urdf_robot
 from pathfollow.runner import prepare
 from pathfollow.scenario import load_scenario
 from pathfollow.sim.host_loop import RK4HostPlant, _path_error, simulate_host
-from pathfollow.sim.mujoco_model import (
-    MIN_MOMENT_RATIO,
-    WHEEL_JOINTS,
-    MujocoSettings,
-    realizable,
-)
-from pathfollow.sim.mujoco_plant import MujocoPlant
-from pathfollow.sim.plants import HostPlant
+from pathfollow.sim.mujoco_inertia import MIN_MOMENT_RATIO, realizable
+from pathfollow.sim.mujoco_model import WHEEL_JOINTS
+from pathfollow.sim.mujoco_plant import RECORD_UNITS, MujocoPlant
+from pathfollow.sim.mujoco_settings import MujocoSettings
+from pathfollow.sim.plants import HostPlant, ModelPlant, Plant, same_model
 
 Q0 = np.array([0.0, 0.0, 0.5 * math.pi, 0.25 * math.pi, 1.0, 0.5 * math.pi])
 
@@ -309,6 +307,29 @@ def test_mujoco_plant_keeps_qpos_per_step_call_for_pictures():
     plant.unstable_at = 0.0  # as after MuJoCo's reset: the state is lost
     plant.step(np.zeros(5), 2e-3)
     assert plant.qpos_history()[0].shape == (1,)
+
+
+def test_a_mujoco_scenarios_setup_has_one_plant_carrying_its_reduced_model():
+    """``[plant] kind = "mujoco"``: ``setup.plant`` is the MuJoCo plant, a :class:`Plant`
+    whose reduced model (what outputs and the twin are taken on) is the compiled plant of
+    the same robot and limits; it reports its settings and its own per-step records."""
+    setup = prepare(load_scenario("paper-k4-mujoco"))
+    plant = setup.plant
+    assert isinstance(plant, MujocoPlant) and isinstance(plant, Plant) and setup.hosted
+    reduced = plant.reduced
+    assert isinstance(reduced, ModelPlant) and reduced.reduced is reduced
+    assert same_model(reduced.model, plant.description)
+    assert plant.describe() == {"mujoco": dataclasses.asdict(plant.settings)}
+    plant.reset(setup.q0, setup.z0)
+    plant.step(np.zeros(plant.n_z), setup.options.sample_time)
+    records = plant.records()
+    steps = round(setup.options.sample_time / plant.settings.timestep)
+    assert set(records) == set(RECORD_UNITS) and records["t"].shape == (steps,)
+    times, qpos = plant.frames()  # what MuJoCo's renderer redraws: the start and one step
+    assert times.shape == (2,) and qpos.shape == (2, plant.model.nq)
+    # Without [plant], the set-up's plant is the compiled one, its own reduced model.
+    bare = prepare(load_scenario("paper-k4-mujoco").model_copy(update={"plant": None}))
+    assert not bare.hosted and bare.plant.reduced is bare.plant
 
 
 def test_mujoco_plant_saturates_at_the_given_effort_limits(tmp_path):

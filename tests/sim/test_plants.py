@@ -37,7 +37,7 @@ from pathfollow.sim.disturbances import ForceSchedule, SensorNoise
 from pathfollow.sim.fields import error_coordinates, explicit_part, implicit_part
 from pathfollow.sim.host_loop import RK4HostPlant, simulate_host
 from pathfollow.sim.options import DigitalOptions
-from pathfollow.sim.plants import HostPlant
+from pathfollow.sim.plants import HostPlant, ModelPlant, Plant
 
 MISMATCH = {"link3_mass": 2.25, "platform_mass": 36.0}
 
@@ -279,3 +279,21 @@ def test_bad_plant_and_disturbance_keys_name_the_field(change, field):
     with pytest.raises(InputError) as info:
         prepare(scenario_from_mapping(data))
     assert info.value.field == field, str(info.value)
+
+
+def test_model_and_rk4_plants_are_plants_that_report_no_records_of_their_own():
+    """Both satisfy the runner's :class:`Plant`: the compiled plant is its own reduced
+    model and not a host-loop plant (the compiled loops integrate it); the RK4 host plant
+    is one, and carries the compiled plant of its model."""
+    model = unicycle_rpr()
+    compiled = ModelPlant(model)
+    assert isinstance(compiled, Plant) and not isinstance(compiled, HostPlant)
+    assert compiled.reduced is compiled
+    assert compiled.records() == {} and compiled.describe() == {}
+    assert compiled.unstable_at is None and compiled.warnings == []
+    assert compiled.frames() is None
+    host = RK4HostPlant(model)
+    assert isinstance(host, Plant) and isinstance(host, HostPlant)
+    assert isinstance(host.reduced, ModelPlant) and host.reduced.model is model
+    assert host.reduced is not host
+    assert host.records() == {} and host.unstable_at is None and host.frames() is None

@@ -29,8 +29,8 @@ def test_urdf_route_runs_the_reference_robot_like_the_hand_written_model(tmp_pat
         "params": {},
     }
     urdf = scenario_from_mapping(data)
-    a = runner.simulate(runner.prepare(own))
-    b = runner.simulate(runner.prepare(urdf))
+    a = runner.run_setup(runner.prepare(own))
+    b = runner.run_setup(runner.prepare(urdf))
     assert a.summary["completed"] and b.summary["completed"]
     # Different arithmetic (geometric Jacobians, Newton-Euler Coriolis terms, a wheel
     # armature of zero) under the same adaptive solver: equal to its tolerance.

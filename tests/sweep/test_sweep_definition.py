@@ -7,7 +7,7 @@ import pytest
 
 from pathfollow.errors import InputError
 from pathfollow.sweep import builtin_sweeps, load_sweep, sweep_from_mapping
-from pathfollow.sweep.execution import plan_batches, structure_signature
+from pathfollow.sweep.batches import plan_batches, structure_signature
 
 SHORT = {"simulation": {"t_end": 1.0, "output_rate": 200.0}}
 
@@ -149,6 +149,34 @@ def test_errors_name_the_field(data, field, words):
         sweep_from_mapping(data)
     assert info.value.field == field, str(info.value)
     assert words in str(info.value)
+
+
+def test_a_name_that_is_neither_a_builtin_nor_a_file_has_one_wording(tmp_path):
+    from pathfollow.scenario import builtin_names, load_scenario
+
+    with pytest.raises(InputError) as info:
+        load_sweep(str(tmp_path / "gainz"))
+    sweeps = ", ".join(builtin_sweeps())
+    assert str(info.value) == (
+        f"sweep: '{tmp_path / 'gainz'}' is neither a built-in sweep ({sweeps}) nor an existing file"
+    )
+    with pytest.raises(InputError) as info:
+        load_sweep("gainz")
+    assert str(info.value).endswith("nor an existing file; did you mean 'gains'?")
+    data = {"base": "paper-k5", "axes": {"controller.Kd": {"values": [1.0]}}}
+    with pytest.raises(InputError) as info:
+        sweep_from_mapping(data, folder=tmp_path)
+    scenarios = ", ".join(builtin_names())
+    assert str(info.value) == (
+        f"base: 'paper-k5' is neither a built-in scenario ({scenarios}) nor an existing file "
+        "(relative to the sweep file's folder); did you mean 'paper-k4'?"
+    )
+    # The scenario loader's message is the same sentence.
+    with pytest.raises(InputError) as scenario_info:
+        load_scenario("paper-k5")
+    assert str(scenario_info.value) == str(info.value).replace("base:", "scenario:", 1).replace(
+        " (relative to the sweep file's folder)", ""
+    )
 
 
 def test_builtin_sweeps(tmp_path):

@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pathfollow.errors import InputError
-from pathfollow.runner import prepare, simulate
+from pathfollow.runner import prepare, run_setup
 from pathfollow.scenario import scenario_from_mapping
 from pathfollow.sweep import sweep_from_mapping
 from pathfollow.sweep.execution import run_sweep
@@ -54,7 +54,7 @@ def test_rows_equal_single_runs(inline_run):
         row = rows[v.id]
         assert row["controller.Kk"] == v.values["controller.Kk"]
         assert row["controller.Kd"] == v.values["controller.Kd"]
-        alone = simulate(prepare(scenario_from_mapping(v.mapping)))
+        alone = run_setup(prepare(scenario_from_mapping(v.mapping)))
         s = alone.summary
         assert row["status"] == s["status"] == "completed" and row["t_fail"] is None
         for key in COMPARED:

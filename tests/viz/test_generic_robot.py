@@ -17,9 +17,11 @@ from PIL import Image
 
 from pathfollow.robot import unicycle_rpr
 from pathfollow.sim.io import csv_columns, write_trajectory_csv
-from pathfollow.viz import run_figures as rf
 from pathfollow.viz.animation import write_animation
+from pathfollow.viz.error_plots import plot_errors, plot_reference
+from pathfollow.viz.input_plots import plot_controls, plot_controls_knots
 from pathfollow.viz.robot_drawing import RobotDrawer
+from pathfollow.viz.run_figures import RUN_FIGURE_NAMES, write_run_figures
 
 #: The first two lines of the reference robot's trajectory.csv before the labels came from
 #: the model (pathfollow 0.1.0, ``pathfollow run paper-k4``).
@@ -99,7 +101,7 @@ def test_figures_have_a_curve_per_entry(tmp_path: Path, chain: ChainRobot) -> No
     n_eta, n_m, n_z = chain.n_eta, chain.n_m, chain.n_z
     lab = chain.labels
 
-    fig = rf.plot_reference(traj, model=chain, knot_times=knots)
+    fig = plot_reference(traj, model=chain, knot_times=knots)
     assert len(fig.axes) == 3
     _, ax_w, ax_j = fig.axes
     assert len(_legend_texts(ax_w)) == n_eta
@@ -107,10 +109,10 @@ def test_figures_have_a_curve_per_entry(tmp_path: Path, chain: ChainRobot) -> No
     assert len(arm) == n_m and lab.z_tex[-1] in arm[-1]
     assert ax_j.get_ylabel() == f"$z_{{ref,3..{n_z}}}$ [rad/s; m/s]"
 
-    fig = rf.plot_errors(traj, model=chain)
+    fig = plot_errors(traj, model=chain)
     assert len(_legend_texts(fig.axes[3])) == n_z
 
-    fig = rf.plot_controls(traj, model=chain, knot_times=knots)
+    fig = plot_controls(traj, model=chain, knot_times=knots)
     ax_t, ax_f = fig.axes  # torques, and the lift's force: two panels
     assert len(_legend_texts(ax_t)) == n_z - 1 + 1  # the torques and the knot marker
     assert _legend_texts(ax_f)[0] == f"$u_{{{4}}} = {lab.u_tex[3]}$"
@@ -118,12 +120,12 @@ def test_figures_have_a_curve_per_entry(tmp_path: Path, chain: ChainRobot) -> No
     # Many entries get a second legend column rather than a legend taller than the panel.
     assert ax_t.get_legend()._ncols == (2 if n_z - 1 > 8 else 1)
 
-    fig = rf.plot_controls_knots(traj, model=chain, knot_times=knots)
+    fig = plot_controls_knots(traj, model=chain, knot_times=knots)
     assert len(fig.axes) == 2 * len(knots)
     assert len(fig.legends[0].get_texts()) == n_z + 1
 
-    written = rf.write_run_figures(traj, tmp_path, knot_times=knots, model=chain)
-    assert [p.name for p in written] == [*rf.RUN_FIGURE_NAMES, "robot-snapshots.png"]
+    written = write_run_figures(traj, tmp_path, knot_times=knots, model=chain)
+    assert [p.name for p in written] == [*RUN_FIGURE_NAMES, "robot-snapshots.png"]
     for path in written:
         with Image.open(path) as im:
             assert im.format == "PNG" and im.size[0] > 500
@@ -132,16 +134,16 @@ def test_figures_have_a_curve_per_entry(tmp_path: Path, chain: ChainRobot) -> No
 def test_a_robot_without_prismatic_joints_has_one_input_panel() -> None:
     robot = ChainRobot(n_m=3, lift=False)
     traj = trajectory(robot)
-    fig = rf.plot_controls(traj, model=robot)
+    fig = plot_controls(traj, model=robot)
     (ax,) = fig.axes
     assert ax.get_title(loc="left") == "(a) wheels and revolute joints"
-    assert len(rf.plot_controls_knots(traj, model=robot, knot_times=[5.0]).axes) == 1
+    assert len(plot_controls_knots(traj, model=robot, knot_times=[5.0]).axes) == 1
 
 
 def test_the_figures_refuse_a_trajectory_of_another_robot(chain: ChainRobot) -> None:
     traj = trajectory(chain)
     with pytest.raises(ValueError, match=r"'q'.*n_q"):
-        rf.plot_controls(traj)  # the reference robot's sizes by default
+        plot_controls(traj)  # the reference robot's sizes by default
 
 
 def test_the_drawer_follows_the_frames(chain: ChainRobot) -> None:
@@ -186,6 +188,6 @@ def test_snapshot_and_animation_of_other_robots(tmp_path: Path, chain: ChainRobo
         out = write_animation(traj, tmp_path / "a.gif", model=robot, fps=5, duration_s=2.0)
         with Image.open(out) as im:
             assert im.format == "GIF" and im.n_frames == 10
-        rf.write_run_figures(traj, tmp_path, knot_times=[5.0], model=robot)
+        write_run_figures(traj, tmp_path, knot_times=[5.0], model=robot)
         with Image.open(tmp_path / "robot-snapshots.png") as im:
             assert im.format == "PNG"

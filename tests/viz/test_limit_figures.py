@@ -15,8 +15,18 @@ from matplotlib.figure import Figure
 from PIL import Image
 from viz_synthetic import UDOT, SyntheticRun, end_effector
 
-from pathfollow.viz import comparison_figures as cf
-from pathfollow.viz import run_figures as rf
+from pathfollow.sim.trajectory_analysis import (
+    arm_manipulability_series,
+    arrival_time,
+    governed_knot_times,
+    nominal_path_param,
+)
+from pathfollow.viz.figure_common import component_colors
+from pathfollow.viz.input_plots import plot_controls
+from pathfollow.viz.limits_comparison import limits_comparison_figure
+from pathfollow.viz.redundancy_comparison import redundancy_comparison_figure
+from pathfollow.viz.run_figures import GOVERNED_FIGURE_NAMES, RUN_FIGURE_NAMES, write_run_figures
+from pathfollow.viz.speed_plots import plot_speed
 
 # tau_R, tau_L, tau_1 (N m), f_2 (N), tau_3 (N m): the synthetic run's initial burst
 # (40, -30, 0, 125, 0) saturates inputs 1, 2 and 4; inputs 3 and 5 stay within.
@@ -90,13 +100,13 @@ def _assert_png(path: Path) -> None:
 
 def test_limits_are_dashed_lines_in_the_inputs_colours(synthetic_run: SyntheticRun) -> None:
     meta = synthetic_run.meta
-    fig = rf.plot_controls(
+    fig = plot_controls(
         _limited(synthetic_run),
         model=meta["model"],
         knot_times=meta["knot_times"],
         effort_limits=LIMITS,
     )
-    colors = rf.component_colors(5)
+    colors = component_colors(5)
     groups = {0: [0, 1, 2, 4], 1: [3]}  # torques, then the prismatic joint's force
     for k, cols in groups.items():
         ax = fig.axes[k]
@@ -116,8 +126,8 @@ def test_limits_are_dashed_lines_in_the_inputs_colours(synthetic_run: SyntheticR
 
 def test_saturated_inputs_show_their_demand(synthetic_run: SyntheticRun) -> None:
     meta = synthetic_run.meta
-    fig = rf.plot_controls(_limited(synthetic_run), model=meta["model"], effort_limits=LIMITS)
-    colors = rf.component_colors(5)
+    fig = plot_controls(_limited(synthetic_run), model=meta["model"], effort_limits=LIMITS)
+    colors = component_colors(5)
     drawn = {
         int(ln.get_label().split()[1]): ln for ax in fig.axes for ln in _lines(ax, "_demanded")
     }
@@ -137,18 +147,18 @@ def test_without_limits_the_figure_is_unchanged(synthetic_run: SyntheticRun) -> 
         "knot_times": meta["knot_times"],
         "approach_duration": meta["approach_duration"],
     }
-    plain = _signature(rf.plot_controls(synthetic_run.traj, **kwargs))
+    plain = _signature(plot_controls(synthetic_run.traj, **kwargs))
     # A limited trajectory's extra arrays are ignored without limits...
     tr = {**_limited(synthetic_run), "controls": synthetic_run.traj["controls"]}
-    assert _signature(rf.plot_controls(tr, **kwargs)) == plain
-    assert _signature(rf.plot_controls(synthetic_run.traj, effort_limits=None, **kwargs)) == plain
+    assert _signature(plot_controls(tr, **kwargs)) == plain
+    assert _signature(plot_controls(synthetic_run.traj, effort_limits=None, **kwargs)) == plain
     # ... and so are limits that limit nothing.
     unlimited = [np.inf] * 5
-    assert _signature(rf.plot_controls(synthetic_run.traj, effort_limits=unlimited, **kwargs)) == (
+    assert _signature(plot_controls(synthetic_run.traj, effort_limits=unlimited, **kwargs)) == (
         plain
     )
     # The figure of a run without limits: one line per input, the knots, the approach.
-    n_lines = [len(ax.get_lines()) for ax in rf.plot_controls(synthetic_run.traj, **kwargs).axes]
+    n_lines = [len(ax.get_lines()) for ax in plot_controls(synthetic_run.traj, **kwargs).axes]
     assert n_lines == [4 + 4 + 1, 1 + 4 + 1]
 
 
@@ -157,8 +167,8 @@ def test_without_limits_the_figure_is_unchanged(synthetic_run: SyntheticRun) -> 
 
 def test_nominal_path_parameter_with_and_without_soft_start() -> None:
     t = np.linspace(0.0, 10.0, 10_001)
-    np.testing.assert_allclose(rf.nominal_path_param(t, 0.5, 0.0), 0.5 * t)
-    u = rf.nominal_path_param(t, 0.5, 2.0)
+    np.testing.assert_allclose(nominal_path_param(t, 0.5, 0.0), 0.5 * t)
+    u = nominal_path_param(t, 0.5, 2.0)
     after = t >= 2.0
     np.testing.assert_allclose(u[after], 0.5 * (t[after] - 1.0), atol=1e-12)
     # The quintic start: u, udot and uddot continuous at the end of the ramp, udot(0) = 0.
@@ -167,15 +177,15 @@ def test_nominal_path_parameter_with_and_without_soft_start() -> None:
     i = int(np.searchsorted(t, 2.0))
     assert udot[i - 5] == pytest.approx(0.5, abs=1e-4)
     assert np.all(np.diff(u) >= 0)
-    end = rf.nominal_path_param(t, 0.5, 2.0, u0=1.0, path_end=3.0)
+    end = nominal_path_param(t, 0.5, 2.0, u0=1.0, path_end=3.0)
     assert end[0] == 1.0 and end.max() == 3.0
-    assert rf.arrival_time(t, end, 3.0) == pytest.approx(5.0, abs=1e-3)
+    assert arrival_time(t, end, 3.0) == pytest.approx(5.0, abs=1e-3)
 
 
 def test_speed_figure_panels(synthetic_run: SyntheticRun) -> None:
     meta = synthetic_run.meta
     tr = _governed(synthetic_run)
-    fig = rf.plot_speed(
+    fig = plot_speed(
         tr,
         model=meta["model"],
         effort_limits=LIMITS,
@@ -216,11 +226,11 @@ def test_speed_png_only_for_a_governed_run(tmp_path: Path, synthetic_run: Synthe
         "ramp": 0.0,
     }
     # Limits without a governor, and a governor that never slowed the path: no speed.png.
-    written = rf.write_run_figures(_limited(synthetic_run), tmp_path / "limited", **context)
-    assert [p.name for p in written] == list(rf.RUN_FIGURE_NAMES)
+    written = write_run_figures(_limited(synthetic_run), tmp_path / "limited", **context)
+    assert [p.name for p in written] == list(RUN_FIGURE_NAMES)
     assert not (tmp_path / "limited" / "speed.png").exists()
-    written = rf.write_run_figures(_governed(synthetic_run), tmp_path / "governed", **context)
-    assert [p.name for p in written] == [*rf.RUN_FIGURE_NAMES, *rf.GOVERNED_FIGURE_NAMES]
+    written = write_run_figures(_governed(synthetic_run), tmp_path / "governed", **context)
+    assert [p.name for p in written] == [*RUN_FIGURE_NAMES, *GOVERNED_FIGURE_NAMES]
     for path in written:
         _assert_png(path)
 
@@ -228,7 +238,7 @@ def test_speed_png_only_for_a_governed_run(tmp_path: Path, synthetic_run: Synthe
 def test_a_governed_run_marks_its_own_knot_crossings() -> None:
     t = np.linspace(0.0, 10.0, 101)
     u = np.minimum(0.5 * t, 4.0)  # reaches u = 4 at t = 8, never u = 6
-    got = rf._knot_crossings(t, u, [2.0, 6.0], [3.0, 9.0], nominal_rate=0.5)
+    got = governed_knot_times(t, u, [2.0, 6.0], [3.0, 9.0], nominal_rate=0.5)
     assert got[0] == pytest.approx(4.0)
     assert got[1] > t[-1]  # not reached: after the run, so drawn as outside it
 
@@ -246,14 +256,14 @@ def test_bad_effort_limits_name_the_argument(
     tr = _governed(synthetic_run)
     model = meta["model"]
     with pytest.raises(ValueError, match="effort_limits"):
-        rf.plot_controls(tr, model=model, effort_limits=limits)
+        plot_controls(tr, model=model, effort_limits=limits)
     with pytest.raises(ValueError, match="effort_limits"):
-        rf.plot_speed(tr, model=model, effort_limits=limits, nominal_rate=UDOT)
+        plot_speed(tr, model=model, effort_limits=limits, nominal_rate=UDOT)
     with pytest.raises(ValueError, match="effort_limits"):
-        rf.write_run_figures(tr, tmp_path / "f", knot_times=[], model=model, effort_limits=limits)
+        write_run_figures(tr, tmp_path / "f", knot_times=[], model=model, effort_limits=limits)
     assert not (tmp_path / "f").exists()  # checked before anything is written
     with pytest.raises(ValueError, match="effort_limits"):
-        cf.limits_comparison_figure(
+        limits_comparison_figure(
             tr,
             synthetic_run.traj,
             model=model,
@@ -267,9 +277,9 @@ def test_other_bad_arguments(tmp_path: Path, synthetic_run: SyntheticRun) -> Non
     model = synthetic_run.meta["model"]
     tr = _governed(synthetic_run)
     with pytest.raises(ValueError, match="nominal_rate"):
-        rf.plot_speed(tr, model=model, effort_limits=LIMITS, nominal_rate=0.0)
+        plot_speed(tr, model=model, effort_limits=LIMITS, nominal_rate=0.0)
     with pytest.raises(ValueError, match="names"):
-        cf.limits_comparison_figure(
+        limits_comparison_figure(
             tr,
             synthetic_run.traj,
             model=model,
@@ -279,14 +289,14 @@ def test_other_bad_arguments(tmp_path: Path, synthetic_run: SyntheticRun) -> Non
             names=("only one",),
         )
     with pytest.raises(ValueError, match="runs"):
-        cf.redundancy_comparison_figure({}, model, tmp_path / "r.png")
+        redundancy_comparison_figure({}, model, tmp_path / "r.png")
     broken = dict(synthetic_run.traj)
     del broken["q"]
     with pytest.raises(ValueError, match=r"runs\['broken'\].*q"):
-        cf.redundancy_comparison_figure({"broken": broken}, model, tmp_path / "r.png")
+        redundancy_comparison_figure({"broken": broken}, model, tmp_path / "r.png")
     bad = {**tr, "controls_demanded": tr["controls_demanded"][:, :4]}
     with pytest.raises(ValueError, match="controls_demanded"):
-        rf.plot_controls(bad, model=model, effort_limits=LIMITS)
+        plot_controls(bad, model=model, effort_limits=LIMITS)
 
 
 # ---------------------------------------------------------- comparison figures
@@ -298,7 +308,7 @@ def test_comparison_figures_are_written(tmp_path: Path, synthetic_run: Synthetic
     other = dict(synthetic_run.traj)
     other["controls"] = 0.01 * other["controls"]
     other["q"] = other["q"] + np.array([0.0, 0.0, 0.0, 0.1, 0.05, -0.2])
-    out = cf.redundancy_comparison_figure(
+    out = redundancy_comparison_figure(
         {"as published": synthetic_run.traj, "soft": other},
         model,
         tmp_path / "cmp" / "redundancy.png",
@@ -306,7 +316,7 @@ def test_comparison_figures_are_written(tmp_path: Path, synthetic_run: Synthetic
     )
     assert out == tmp_path / "cmp" / "redundancy.png"
     _assert_png(out)
-    out = cf.limits_comparison_figure(
+    out = limits_comparison_figure(
         _governed(synthetic_run),
         synthetic_run.traj,
         model=model,
@@ -320,7 +330,7 @@ def test_comparison_figures_are_written(tmp_path: Path, synthetic_run: Synthetic
 def test_arm_manipulability_matches_finite_differences(synthetic_run: SyntheticRun) -> None:
     model = synthetic_run.meta["model"]
     q = synthetic_run.traj["q"][::500]
-    w = cf.arm_manipulability_series(model, q)
+    w = arm_manipulability_series(model, q)
     h = 1e-6
     for qi, wi in zip(q, w, strict=True):
         jac = np.empty((3, 3))

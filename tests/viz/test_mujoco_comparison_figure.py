@@ -13,7 +13,8 @@ from PIL import Image
 from viz_synthetic import truncate
 
 from pathfollow.robot import unicycle_rpr
-from pathfollow.viz.comparison_figures import _end_effector_distance, plant_comparison_figure
+from pathfollow.sim.trajectory_analysis import end_effector_distance
+from pathfollow.viz.plant_comparison import plant_comparison_figure
 
 
 def _runs(synthetic_run):
@@ -57,7 +58,7 @@ def test_mujoco_plant_comparison_figure_draws_both_runs_and_the_contacts(synthet
         pixels = np.asarray(im.convert("RGB"), dtype=float)
     assert pixels.std() > 20.0
     # The end-effector distance: the known shift, over the span both runs reached.
-    t, dist = _end_effector_distance(
+    t, dist = end_effector_distance(
         {k: np.asarray(v) for k, v in mujoco_run.items()},
         {k: np.asarray(v) for k, v in model_run.items()},
     )

@@ -15,8 +15,8 @@ from PIL import Image
 
 from pathfollow.robot import unicycle_rpr
 from pathfollow.robot.reduction import reduced_gravity
-from pathfollow.sim.mujoco_model import MujocoSettings
 from pathfollow.sim.mujoco_plant import MujocoPlant
+from pathfollow.sim.mujoco_settings import MujocoSettings
 from pathfollow.viz import mujoco_render
 from pathfollow.viz.mujoco_render import (
     mujoco_gl_backend,

@@ -10,14 +10,19 @@ from matplotlib.figure import Figure
 from PIL import Image
 from viz_synthetic import SyntheticRun, truncate
 
-from pathfollow.viz import run_figures as rf
+from pathfollow.viz.error_plots import plot_reference
+from pathfollow.viz.figure_common import save_figure
+from pathfollow.viz.input_plots import plot_controls, plot_controls_knots
+from pathfollow.viz.path_plots import plot_curvature_torsion
+from pathfollow.viz.run_figures import RUN_FIGURE_NAMES, write_run_figures
+from pathfollow.viz.style import load_trajectory
 
-EXPECTED = [*rf.RUN_FIGURE_NAMES, "robot-snapshots.png"]
+EXPECTED = [*RUN_FIGURE_NAMES, "robot-snapshots.png"]
 
 
 def _write(run: SyntheticRun, out: Path, **overrides: object) -> list[Path]:
     meta = {**run.meta, **overrides}
-    return rf.write_run_figures(
+    return write_run_figures(
         run.traj,
         out,
         knot_times=meta["knot_times"],
@@ -77,24 +82,24 @@ def test_one_or_two_samples_still_draw(
     run = truncate(synthetic_run, t_stop)
     assert len(run.traj["t"]) in (1, 2)
     written = _write(run, tmp_path, snapshots=False)
-    assert [p.name for p in written] == list(rf.RUN_FIGURE_NAMES)
+    assert [p.name for p in written] == list(RUN_FIGURE_NAMES)
     for path in written:
         assert path.stat().st_size > 10_000
 
 
 def test_no_knots_and_bishop_labels(synthetic_run: SyntheticRun) -> None:
     tr = synthetic_run.traj
-    fig = rf.plot_curvature_torsion(tr, knot_times=[], frame="bishop")
+    fig = plot_curvature_torsion(tr, knot_times=[], frame="bishop")
     labels = " ".join(ax.get_ylabel() for ax in fig.axes)
     assert "k_1" in labels and "k_2" in labels
-    fig = rf.plot_controls_knots(tr, knot_times=[])
+    fig = plot_controls_knots(tr, knot_times=[])
     assert any("no interior knots" in t.get_text() for ax in fig.axes for t in ax.texts)
 
 
 def test_controls_scale_ignores_the_initial_burst(synthetic_run: SyntheticRun) -> None:
     # The synthetic torques start at ~40 N·m and stay within ~±3 N·m afterwards: the
     # axes must show the latter (knot jumps readable) and say what was cut off.
-    fig = rf.plot_controls(synthetic_run.traj, knot_times=synthetic_run.meta["knot_times"])
+    fig = plot_controls(synthetic_run.traj, knot_times=synthetic_run.meta["knot_times"])
     ax_t = fig.axes[0]
     lo, hi = ax_t.get_ylim()
     assert hi < 10.0 and lo > -10.0
@@ -103,7 +108,7 @@ def test_controls_scale_ignores_the_initial_burst(synthetic_run: SyntheticRun) -
 
 def test_knot_zoom_has_a_cell_per_knot(synthetic_run: SyntheticRun) -> None:
     knots = synthetic_run.meta["knot_times"]
-    fig = rf.plot_controls_knots(synthetic_run.traj, knot_times=knots)
+    fig = plot_controls_knots(synthetic_run.traj, knot_times=knots)
     # Two axes (torques, force) per knot.
     assert len(fig.axes) == 2 * len(knots)
     for k, tk in enumerate(knots):
@@ -124,9 +129,7 @@ def test_failed_save_leaves_the_old_file_intact(
 
     monkeypatch.setattr(Figure, "savefig", broken_savefig)
     with pytest.raises(RuntimeError, match="disk full"):
-        rf.write_run_figures(
-            synthetic_run.traj, tmp_path, knot_times=synthetic_run.meta["knot_times"]
-        )
+        write_run_figures(synthetic_run.traj, tmp_path, knot_times=synthetic_run.meta["knot_times"])
     assert target.read_bytes() == b"previous complete file"
     _no_temp_files(tmp_path)
 
@@ -134,8 +137,8 @@ def test_failed_save_leaves_the_old_file_intact(
 def test_successful_save_replaces_the_file(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     target = tmp_path / "reference.png"
     target.write_bytes(b"old")
-    fig = rf.plot_reference(synthetic_run.traj, approach_duration=5.0)
-    assert rf.save_figure(fig, target) == target
+    fig = plot_reference(synthetic_run.traj, approach_duration=5.0)
+    assert save_figure(fig, target) == target
     _assert_valid_png(target)
     _no_temp_files(tmp_path)
 
@@ -144,20 +147,20 @@ def test_rejects_missing_or_misshapen_arrays(synthetic_run: SyntheticRun) -> Non
     tr = dict(synthetic_run.traj)
     del tr["z_ref"]
     with pytest.raises(ValueError, match="z_ref"):
-        rf.load_trajectory(tr)
+        load_trajectory(tr)
     tr = dict(synthetic_run.traj)
     tr["q"] = tr["q"][:, :5]
     with pytest.raises(ValueError, match="'q'"):
-        rf.load_trajectory(tr, sizes=(6, 5))
+        load_trajectory(tr, sizes=(6, 5))
     # Without the model's sizes the robot's arrays must still agree with each other.
     tr = dict(synthetic_run.traj)
     tr["controls"] = tr["controls"][:, :4]
     with pytest.raises(ValueError, match="'controls'"):
-        rf.load_trajectory(tr)
+        load_trajectory(tr)
 
 
 def test_accepts_an_npz_file(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     np.savez(tmp_path / "trajectory.npz", **synthetic_run.traj)
     with np.load(tmp_path / "trajectory.npz") as npz:
-        tr = rf.load_trajectory(npz)
+        tr = load_trajectory(npz)
     assert tr["S"].shape == (len(tr["t"]), 3, 3)

@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from pathfollow.cli._app import app
-from pathfollow.errors import InputError
+from pathfollow.errors import InputError, not_found_error
 from pathfollow.geometry.arclength import ArcLength
 from pathfollow.geometry.bishop import initial_normal
 from pathfollow.geometry.bspline import BSplinePath
@@ -126,13 +126,7 @@ def _load_path_spec(scenario: str) -> _PathSpec:
 
         file = Path(str(resources.files("pathfollow") / "scenarios" / f"{scenario}.toml"))
     if not file.is_file():
-        near = difflib.get_close_matches(scenario, list(_BUILTIN_PATHS), n=1)
-        hint = f"; did you mean '{near[0]}'?" if near else ""
-        raise InputError(
-            "scenario",
-            f"'{scenario}' is neither a built-in scenario ({', '.join(_BUILTIN_PATHS)}) "
-            f"nor a TOML file{hint}",
-        )
+        raise not_found_error("scenario", "scenario", scenario, list(_BUILTIN_PATHS))
     try:
         data = tomllib.loads(file.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:

@@ -85,9 +85,9 @@ def _model_tables(model: MobileManipulator, console: Console) -> None:
     joints = Table(title="coordinates q and inputs u (z: the wheels' and joints' rates)")
     for column in ("q", "u", "range", "max speed", "max effort"):
         joints.add_column(column, justify="left" if column in ("q", "u") else "right")
-    limits = getattr(model, "joint_limits", {})
-    efforts = getattr(model, "effort_limits", None)
-    speeds = getattr(model, "velocity_limits", None)
+    limits = model.joint_limits
+    efforts = model.effort_limits
+    speeds = model.velocity_limits
     wheels = [(labels.z[i], labels.u[i], labels.u_units[i], i) for i in range(model.n_eta)]
     for i, name in enumerate(labels.q[: model.n_p]):
         joints.add_row(f"{name} ({labels.q_units[i]})", "", "", "", "")
@@ -112,7 +112,7 @@ def _model_tables(model: MobileManipulator, console: Console) -> None:
     console.print(joints)
     masses, _ = model.body_inertias()
     masses = np.asarray(masses)
-    names = getattr(model, "body_names", None)
+    names = model.body_names
     if names is not None:
         bodies = Table(title="rigid bodies")
         for column in ("body", "mass (kg)"):
@@ -203,7 +203,7 @@ def robot(
     for column in ("name", "value", "unit", "meaning"):
         table.add_column(column, justify="right" if column == "value" else "left")
     # A URDF with its own base defines its platform: of [robot.base] only gravity applies.
-    own = getattr(built, "own_base", False)
+    own = built.own_base
     for name, value, unit, meaning in params.rows():
         if not own or name == "gravity":
             table.add_row(name, f"{value:.12g}", unit, meaning)
@@ -211,7 +211,7 @@ def robot(
     _model_tables(built, console)
     # The reference robot's q0 is the paper's (a scenario's default); others start at zero.
     if entry.name == "unicycle-rpr":
-        from pathfollow.scenario import RobotSpec
+        from pathfollow.scenario_spec import RobotSpec
 
         q0, where = np.asarray(RobotSpec().q0, dtype=float), "the paper's q0"
     else:

@@ -300,11 +300,11 @@ def paper_command(
     """Reproduce the paper's study: paper-k3 and paper-k4, every figure, the knot-spike,
     robustness and torque studies, report.md."""
     from pathfollow._jax import enable_compilation_cache
-    from pathfollow.report import write_paper_report
+    from pathfollow.studies.paper import run_paper_study
 
     check_out_dir(out)
     enable_compilation_cache()
-    summaries = write_paper_report(
+    summaries = run_paper_study(
         out,
         animation=not no_animation,
         log=lambda line: console.print(f"[bold]paper[/] {line}"),
@@ -314,7 +314,7 @@ def paper_command(
     for name, summary in summaries.items():
         Console().print(summary_table(summary, out / name))
     from pathfollow.errors import PathfollowError
-    from pathfollow.paper_checks import parse_checks
+    from pathfollow.studies.paper_checks import parse_checks
 
     checks = parse_checks((out / "report.md").read_text(encoding="utf-8"))
     failed = [c for c in checks if not c.met]
@@ -361,7 +361,8 @@ def study_command(
 
     out = check_out_dir(out or Path("results") / name)
     if name == "robustness":
-        from pathfollow.robustness import DEFAULT_T_END, check_t_end, robustness_study
+        from pathfollow.studies.robustness import robustness_study
+        from pathfollow.studies.robustness_cases import DEFAULT_T_END, check_t_end
 
         horizon = DEFAULT_T_END if t_end is None else t_end
         check_t_end(horizon, "--t-end")
@@ -369,19 +370,19 @@ def study_command(
         enable_compilation_cache()
         result = robustness_study(out, console=console, t_end=horizon)
     elif name == "torques":
-        from pathfollow.torque_study import torque_study
+        from pathfollow.studies.torques import torque_study
 
         require_x64()
         enable_compilation_cache()
         result = torque_study(out, console=console)
     elif name == "speed-profile":
-        from pathfollow.profile_study import profile_study
+        from pathfollow.studies.speed_profile import speed_profile_study
 
         require_x64()
         enable_compilation_cache()
-        result = profile_study(out, console=console)
+        result = speed_profile_study(out, console=console)
     else:
-        from pathfollow.study import knot_spike_study
+        from pathfollow.studies.knot_spikes import knot_spike_study
 
         require_x64()
         enable_compilation_cache()

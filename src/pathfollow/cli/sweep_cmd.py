@@ -149,7 +149,8 @@ def sweep_command(
     Exit code 1 when a variant raised (status "failed"); diverged variants are data.
     """
     from pathfollow.sweep import load_sweep
-    from pathfollow.sweep.execution import check_scheduler, check_workers, run_sweep
+    from pathfollow.sweep.cluster import check_scheduler, check_workers
+    from pathfollow.sweep.execution import run_sweep
 
     check_scheduler(scheduler)
     check_workers(workers, scheduler)

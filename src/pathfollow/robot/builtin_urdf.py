@@ -13,7 +13,9 @@ from pathlib import Path
 from types import MappingProxyType
 
 from pathfollow.errors import InputError
-from pathfollow.robot.urdf_robot import BaseParams, UrdfMobileManipulator, urdf_robot
+from pathfollow.robot.urdf_base import BaseParams
+from pathfollow.robot.urdf_model import UrdfMobileManipulator
+from pathfollow.robot.urdf_robot import urdf_robot
 from pathfollow.robot.urdf_tree import UrdfTree, read_urdf
 
 _SHARE = "cmeel.prefix/share/example-robot-data/robots"

@@ -14,7 +14,7 @@ in :mod:`pathfollow.robot.dynamics` and :mod:`pathfollow.robot.reduction`.
 from __future__ import annotations
 
 import abc
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import equinox as eqx
 import jax
@@ -22,6 +22,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from pathfollow.small_linalg import mm, tmm
+
+if TYPE_CHECKING:
+    from pathfollow.robot.mechanism import MobileTree
 
 
 class RobotLabels(NamedTuple):
@@ -334,3 +337,74 @@ class MobileManipulator(eqx.Module):
     def visuals(self) -> tuple[Visual, ...]:
         """Simple shapes to draw on the frames (default: none, the skeleton only)."""
         return ()
+
+    # -- optional features: what a description may state beyond its dynamics ---------------
+    # Plain properties, never fields: a subclass holds the values in fields of other names
+    # (a field named like an inherited property would be shadowed by it).
+    @property
+    def effort_limits(self) -> tuple[float, ...] | None:
+        """The actuators' effort limit per input of ``u`` (``inf``: none), or None.
+
+        Returns
+        -------
+        tuple of float, length n_z, or None
+            None (the default): the description states no limits.
+        """
+        return None
+
+    @property
+    def velocity_limits(self) -> tuple[float, ...] | None:
+        """The speed limit per entry of ``z`` (``inf``: none), or None (default: not stated).
+
+        Returns
+        -------
+        tuple of float, length n_z, or None
+        """
+        return None
+
+    @property
+    def position_limits(self) -> tuple[tuple[float, float], ...] | None:
+        """``(lower, upper)`` of each arm joint (``q_m`` order; ``-inf``/``inf``: none), or
+        None (default: not stated).
+
+        Returns
+        -------
+        tuple of (float, float), length n_m, or None
+        """
+        return None
+
+    @property
+    def joint_limits(self) -> dict[str, tuple[float, float, float, float]]:
+        """``{joint: (lower, upper, velocity, effort)}`` of the arm joints whose limits are
+        stated (default: none, ``{}``)."""
+        return {}
+
+    @property
+    def body_names(self) -> tuple[str, ...] | None:
+        """A name per body of :meth:`body_inertias` (platform first), or None (default:
+        the bodies are unnamed)."""
+        return None
+
+    @property
+    def own_base(self) -> bool:
+        """True when the description's platform comes from its own source (a URDF with wheel
+        joints) rather than from platform parameters (default: False)."""
+        return False
+
+    @property
+    def payload_mass(self) -> jax.Array | None:
+        """A point mass carried at the guidance point (kg, shape ()), or None (default: no
+        payload; :func:`pathfollow.robot.payload.with_payload` adds one)."""
+        return None
+
+    def mechanism(self) -> MobileTree | None:
+        """The description as a mechanism of bodies, joints and wheels, the input of a
+        physics engine (:class:`pathfollow.robot.mechanism.MobileTree`), or None.
+
+        Returns
+        -------
+        MobileTree or None
+            None (the default): the description does not say how its bodies are jointed
+            (nothing but its own equations can simulate it).
+        """
+        return None

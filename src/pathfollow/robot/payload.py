@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -21,13 +22,23 @@ from pathfollow.errors import InputError
 from pathfollow.robot.description import MobileManipulator
 from pathfollow.small_linalg import tmm
 
+if TYPE_CHECKING:
+    from pathfollow.robot.mechanism import MobileTree
+
 
 @functools.cache
 def _payload_class(base: type) -> type:
     """``base`` with a point mass at the guidance point (one class per base type)."""
 
     class WithPayload(base):  # type: ignore[misc, valid-type]
-        payload_mass: jax.Array
+        # Not ``payload_mass``: that is the property below (a field named like an inherited
+        # property would be shadowed by it).
+        payload: jax.Array
+
+        @property
+        def payload_mass(self) -> jax.Array:
+            """The payload's mass (kg), shape ()."""
+            return self.payload
 
         def bare(self) -> MobileManipulator:
             """The robot without the payload.
@@ -55,6 +66,13 @@ def _payload_class(base: type) -> type:
             # the payload: the Christoffel symbols of the mass matrix above do.
             return None
 
+        def mechanism(self) -> MobileTree | None:
+            """The base's mechanism with the payload welded at the guidance point."""
+            tree = self.bare().mechanism()
+            if tree is None:
+                return None
+            return dataclasses.replace(tree, payload=float(self.payload))
+
     WithPayload.__name__ = WithPayload.__qualname__ = f"{base.__name__}WithPayload"
     return WithPayload
 
@@ -79,4 +97,4 @@ def with_payload(model: MobileManipulator, mass: float) -> MobileManipulator:
         raise InputError("plant.payload.mass", f"must be a finite number >= 0 kg, got {mass!r}")
     cls = _payload_class(type(model))
     fields = {f.name: getattr(model, f.name) for f in dataclasses.fields(model)}
-    return cls(**fields, payload_mass=np.float64(m))
+    return cls(**fields, payload=np.float64(m))

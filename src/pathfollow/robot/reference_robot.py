@@ -13,6 +13,7 @@ paper's Fig. 12.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -28,6 +29,7 @@ from pathfollow.robot.description import (
     homogeneous,
     placement,
 )
+from pathfollow.robot.mechanism import ArmBody, MobileTree
 from pathfollow.robot.params import RobotParams, param
 from pathfollow.small_linalg import mm, rot_y, rot_z
 
@@ -243,6 +245,55 @@ class UnicycleRPR(MobileManipulator):
             Visual(2, np.eye(4), "sphere", (_JOINT_RADIUS,), "link"),
             Visual(3, np.eye(4), "sphere", (_JOINT_RADIUS,), "link"),
             Visual(3, placement(eye, (0.0, 0.0, 0.5 * l3)), "cylinder", (_ROD_RADIUS, l3), "tool"),
+        )
+
+    def mechanism(self) -> MobileTree:
+        """The reference robot (docs/robots.md): mount M at ``(l, 0, h)``, joint 1 yaw at M,
+        joint 2 sliding up from M, joint 3 pitching (about y) at the carriage, link 3 along
+        its local +z; massless wheels, no effort limits."""
+        p = self.params
+        eye, zero = np.eye(3), np.zeros(3)
+        ez, ey = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+        rod = p.link3_mass * p.link3_length**2 / 12.0
+
+        def diag(*values: float) -> np.ndarray:
+            return np.diag(np.array(values, dtype=float))
+
+        mount = np.array([p.mount_offset, 0.0, p.mount_height], dtype=float)
+        arm = (
+            ArmBody(
+                "link1", -1, mount, eye, ez, False, p.link1_mass, zero, diag(0, 0, p.link1_inertia)
+            ),
+            ArmBody(
+                "link2", 0, zero, eye, ez, True, p.link2_mass, zero, diag(0, 0, p.link2_inertia)
+            ),
+            ArmBody(
+                "link3",
+                1,
+                zero,
+                eye,
+                ey,
+                False,
+                p.link3_mass,
+                np.array([0.0, 0.0, 0.5 * p.link3_length]),
+                diag(rod, rod, 0.0),
+            ),
+        )
+        return MobileTree(
+            name="unicycle_rpr",
+            platform_mass=float(p.platform_mass),
+            platform_com=np.zeros(3),
+            platform_inertia=diag(0, 0, p.platform_inertia),
+            wheel_radius=float(p.wheel_radius),
+            half_track=float(p.half_track),
+            wheel_signs=(1.0, 1.0),
+            wheel_inertia=(0.0, 0.0),
+            arm=arm,
+            ee_body=2,
+            ee_point=np.array([0.0, 0.0, p.link3_length]),
+            payload=0.0,
+            gravity=np.array([0.0, 0.0, -p.gravity]),
+            effort_limits=(math.inf,) * 5,
         )
 
 

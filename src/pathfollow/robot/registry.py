@@ -12,7 +12,7 @@ from pathfollow.robot.description import MobileManipulator
 from pathfollow.robot.params import RobotParams
 from pathfollow.robot.reference_robot import UnicycleRPRParams, unicycle_rpr
 from pathfollow.robot.urdf import to_urdf
-from pathfollow.robot.urdf_robot import BaseParams
+from pathfollow.robot.urdf_base import BaseParams
 
 
 @dataclass(frozen=True)

@@ -91,16 +91,15 @@ def make_plant(setup, kind: str, ts: float) -> tuple[Any, str]:
 
     if kind not in ("scenario", "model"):
         raise InputError("--plant", f"must be 'scenario' or 'model', got {kind!r}")
-    if kind == "scenario" and setup.host_plant is not None:
-        ratio = ts / setup.host_plant.settings.timestep
+    if kind == "scenario" and setup.hosted:
+        ratio = ts / setup.plant.settings.timestep
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise InputError(
                 "--rate",
-                f"MuJoCo's timestep {setup.host_plant.settings.timestep:g} s must divide "
-                f"Ts = {ts:g} s",
+                f"MuJoCo's timestep {setup.plant.settings.timestep:g} s must divide Ts = {ts:g} s",
             )
-        return setup.host_plant, f"MuJoCo (timestep {setup.host_plant.settings.timestep:g} s)"
-    return SampledModelPlant(setup.plant.model, ts, 4), "the model plant (RK4, Ts / 4)"
+        return setup.plant, f"MuJoCo (timestep {setup.plant.settings.timestep:g} s)"
+    return SampledModelPlant(setup.plant.reduced.model, ts, 4), "the model plant (RK4, Ts / 4)"
 
 
 def sim_robot(

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from typing import Any
 
 import equinox as eqx
 import jax
@@ -38,7 +39,7 @@ from pathfollow.robot.reduction import forward_dynamics
 from pathfollow.sim.digital import rk4
 from pathfollow.sim.disturbances import ForceSchedule, SensorNoise
 from pathfollow.sim.options import DigitalOptions
-from pathfollow.sim.plants import HostPlant
+from pathfollow.sim.plants import HostPlant, ModelPlant
 from pathfollow.sim.progress import report
 from pathfollow.sim.solution import RawSolution
 
@@ -224,6 +225,9 @@ def _loop_functions(
 class RK4HostPlant:
     """The reduced model of ``model`` as a :class:`HostPlant`: compiled RK4 sub-steps.
 
+    A :class:`~pathfollow.sim.plants.Plant` with no engine of its own: no records, never
+    unstable, no frames of its own; :attr:`reduced` is ``ModelPlant(model)``.
+
     Parameters
     ----------
     model
@@ -238,6 +242,21 @@ class RK4HostPlant:
         self.n_q, self.n_z = int(model.n_q), int(model.n_z)
         self._q = np.zeros(self.n_q)
         self._z = np.zeros(self.n_z)
+        self.reduced = ModelPlant(model)
+        self.unstable_at: float | None = None
+        self.warnings: list[str] = []
+
+    def records(self) -> dict[str, np.ndarray]:
+        """No per-step records: ``{}``."""
+        return {}
+
+    def describe(self) -> dict[str, Any]:
+        """No engine settings: ``{}``."""
+        return {}
+
+    def frames(self) -> None:
+        """None: drawn from the trajectory like a compiled run."""
+        return None
 
     def reset(self, q0: np.ndarray, z0: np.ndarray) -> None:
         """Put the robot at ``(q0, z0)``."""

@@ -22,8 +22,9 @@ does not have must be given to MuJoCo:
   the two can be compared on. :attr:`MujocoBuild.inertia_fill` says what was added.
 * *Wheel bodies*. MuJoCo needs mass and inertia on every moving body; the model keeps
   its wheels inside the platform (rotors whose spin inertia is an armature of ``Q*``).
-  Each wheel is a body of :attr:`MujocoSettings.wheel_mass` with the model's spin
-  inertia, or :attr:`MujocoSettings.wheel_inertia` where the model has none (the
+  Each wheel is a body of ``plant.wheel_mass``
+  (:attr:`~pathfollow.sim.mujoco_settings.MujocoSettings.wheel_mass`) with the model's
+  spin inertia, or ``plant.wheel_inertia`` where the model has none (the
   reference robot's massless wheels); the platform body gets the model's platform minus
   the wheels, so platform + wheels weigh what the model's platform does. The reduced
   model with that spin as its armature is the exact counterpart; without it the
@@ -34,38 +35,37 @@ The model also carries read-only sensors (:data:`BASE_POS_SENSOR`,
 evaluates them inside each step, so the plant's per-step records need no Python between
 steps (a :mod:`mujoco.rollout` returns them); they change nothing in the dynamics.
 
-Supported descriptions: the reference robot (:class:`~pathfollow.robot.UnicycleRPR`, and
-its closed form) and URDF robots
-(:class:`~pathfollow.robot.urdf_robot.UrdfMobileManipulator`), each with or without a
-payload (:func:`~pathfollow.robot.payload.with_payload`, a point mass at the guidance
-point).
+The mechanism comes from the description itself
+(:meth:`~pathfollow.robot.description.MobileManipulator.mechanism`, a
+:class:`~pathfollow.robot.mechanism.MobileTree`); this module only writes it as MuJoCo
+bodies, joints, contacts and actuators. The reference robot
+(:class:`~pathfollow.robot.UnicycleRPR`, and its closed form) and URDF robots
+(:class:`~pathfollow.robot.urdf_model.UrdfMobileManipulator`) state theirs, each with or
+without a payload (:func:`~pathfollow.robot.payload.with_payload`, a point mass at the
+guidance point).
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Literal
 
 import mujoco
 import numpy as np
 
 from pathfollow.errors import InputError
 from pathfollow.robot.description import MobileManipulator
-from pathfollow.robot.reference_robot import UnicycleRPR
-from pathfollow.robot.urdf_robot import UrdfMobileManipulator
-
-Integrator = Literal["implicitfast", "RK4", "Euler", "implicit"]
-
-_INTEGRATORS: dict[str, int] = {
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-}
+from pathfollow.robot.mechanism import MobileTree
+from pathfollow.sim.mujoco_inertia import (
+    about_com,
+    quat,
+    realizable,
+    realizable_keeping_yaw,
+    set_inertial,
+)
+from pathfollow.sim.mujoco_settings import INTEGRATORS, MujocoSettings
 
 #: Names of the MuJoCo elements the plant looks up.
 BASE_BODY = "platform"
@@ -166,461 +166,6 @@ def captured_warnings(into: list[str]) -> Iterator[list[str]]:
         mujoco.set_mju_user_warning(saved)
 
 
-def _check_solref(solref: tuple[float, ...]) -> None:
-    """MuJoCo's ``solref``: ``(time constant, damping ratio)`` both > 0, or both <= 0
-    (``(-stiffness, -damping)``); a mix makes the contacts attract or never settle."""
-    if len(solref) != 2 or not all(math.isfinite(v) for v in solref):
-        raise InputError("plant.solref", f"needs 2 finite values, got {list(solref)!r}")
-    tc, ratio = solref
-    if not ((tc > 0 and ratio > 0) or (tc < 0 and ratio <= 0)):
-        raise InputError(
-            "plant.solref",
-            f"= {list(solref)!r}: give [time constant > 0, damping ratio > 0] (e.g. "
-            "[0.005, 1.0]) or MuJoCo's direct form [-stiffness < 0, -damping <= 0]",
-        )
-
-
-def _check_solimp(solimp: tuple[float, ...]) -> None:
-    """MuJoCo's ``solimp``: ``(dmin, dmax, width, midpoint, power)`` with impedances in
-    (0, 1), ``width > 0``, ``midpoint`` in (0, 1) and ``power >= 1``; MuJoCo clamps other
-    values silently, so the contacts would not be those written."""
-    if len(solimp) != 5 or not all(math.isfinite(v) for v in solimp):
-        raise InputError("plant.solimp", f"needs 5 finite values, got {list(solimp)!r}")
-    dmin, dmax, width, mid, power = solimp
-    if not (0 < dmin < 1 and 0 < dmax < 1 and width > 0 and 0 < mid < 1 and power >= 1):
-        raise InputError(
-            "plant.solimp",
-            f"= {list(solimp)!r}: give [dmin, dmax, width, midpoint, power] with dmin and "
-            "dmax in (0, 1), width > 0, midpoint in (0, 1), power >= 1 (e.g. "
-            "[0.9, 0.95, 0.001, 0.5, 2.0])",
-        )
-
-
-@dataclass(frozen=True)
-class MujocoSettings:
-    """What the MuJoCo model adds to the controller's model: contacts, wheels, casters.
-
-    Attributes
-    ----------
-    timestep : float
-        MuJoCo's step (s). It must divide every ``dt`` the plant is stepped by.
-    integrator : str
-        ``"implicitfast"`` (default: implicit in the velocity-dependent forces, the usual
-        choice for robots), ``"RK4"``, ``"Euler"`` (semi-implicit) or ``"implicit"``.
-    friction : tuple of float
-        Wheel-floor friction ``(sliding, torsional, rolling)``. Torsional > 0 makes the
-        wheel contacts ``condim = 4``, rolling > 0 ``condim = 6``; otherwise 3.
-    solref, solimp : tuple of float
-        MuJoCo's contact softness (time constant and damping ratio; impedance). The time
-        constant should be at least twice the timestep (MuJoCo's advice).
-    cone : str
-        ``"pyramidal"`` or ``"elliptic"`` friction cones.
-    noslip_iterations : int
-        MuJoCo's post-solve that removes the soft contacts' creep (0: off).
-    wheel_contact : str
-        ``"point"`` (default): each wheel touches the floor at one point under its axle,
-        the model's wheel (a sphere of the wheel radius collides, the cylinder is drawn).
-        ``"cylinder"``: the wheel cylinder collides; MuJoCo puts a contact at each edge of
-        its tread, so turning scrubs the tread, a torsional friction of moment arm
-        ``wheel_width / 2`` that the model does not have.
-    wheel_width : float
-        Width of the wheel cylinders (m); the model has none.
-    wheel_inertia : float
-        Spin inertia of each wheel (kg m^2) where the model has none.
-    wheel_mass : float
-        Mass of each wheel body (kg), > 0 (MuJoCo needs it on a moving body). It is taken
-        from the platform's, so the robot weighs what the model does.
-    caster_radius : float
-        Radius of the caster spheres (m).
-    caster_x : tuple of float
-        Caster positions ahead of the axle midpoint (m, signed), on the centre line; one
-        ahead and one behind (default) keep the base from tipping either way.
-    caster_y : tuple of float
-        Lateral caster positions (m, left positive), one per ``caster_x``; empty (default):
-        all on the centre line. A real base's four corner casters (TIAGo's, say) need it.
-    """
-
-    timestep: float = 5e-4
-    integrator: Integrator = "implicitfast"
-    friction: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    solref: tuple[float, float] = (0.005, 1.0)
-    solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
-    cone: Literal["pyramidal", "elliptic"] = "elliptic"
-    noslip_iterations: int = 0
-    wheel_contact: Literal["point", "cylinder"] = "point"
-    wheel_width: float = 0.03
-    wheel_inertia: float = 1e-4
-    wheel_mass: float = 0.1
-    caster_radius: float = 0.03
-    caster_x: tuple[float, ...] = (0.25, -0.25)
-    caster_y: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not (self.timestep > 0 and math.isfinite(self.timestep)):
-            raise InputError("plant.timestep", f"must be > 0 s, got {self.timestep!r}")
-        if self.integrator not in _INTEGRATORS:
-            raise InputError(
-                "plant.integrator",
-                f"must be one of {', '.join(_INTEGRATORS)}, got {self.integrator!r}",
-            )
-        if len(self.friction) != 3 or not all(math.isfinite(f) and f >= 0 for f in self.friction):
-            raise InputError(
-                "plant.friction",
-                f"needs 3 finite values >= 0 (sliding, torsional, rolling), got "
-                f"{list(self.friction)!r}",
-            )
-        if not self.friction[0] > 0:
-            # Frictionless wheels spin in place under any torque: MuJoCo finds the
-            # accelerations non-finite within a few steps.
-            raise InputError(
-                "plant.friction",
-                f"sliding friction {self.friction[0]:g}: the wheels drive through friction "
-                "with the floor, without it they spin in place; give friction[0] > 0 "
-                "(e.g. [1.0, 0.0, 0.0])",
-            )
-        _check_solref(self.solref)
-        _check_solimp(self.solimp)
-        if self.wheel_contact not in ("point", "cylinder"):
-            raise InputError(
-                "plant.wheel_contact", f"must be point or cylinder, got {self.wheel_contact!r}"
-            )
-        if self.cone not in ("pyramidal", "elliptic"):
-            raise InputError("plant.cone", f"must be pyramidal or elliptic, got {self.cone!r}")
-        for name in ("wheel_width", "caster_radius"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"plant.{name}", f"must be > 0, got {getattr(self, name)!r}")
-        for name in ("wheel_inertia", "wheel_mass"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"plant.{name}", f"must be > 0, got {getattr(self, name)!r}")
-        if not self.caster_x:
-            raise InputError("plant.caster_x", "needs at least one caster")
-        if self.caster_y and len(self.caster_y) != len(self.caster_x):
-            raise InputError(
-                "plant.caster_y",
-                f"needs one value per caster_x ({len(self.caster_x)}), got {len(self.caster_y)}",
-            )
-
-    def caster_positions(self) -> tuple[tuple[float, float], ...]:
-        """``(x, y)`` of each caster in the platform frame (m)."""
-        ys = self.caster_y or (0.0,) * len(self.caster_x)
-        return tuple((float(x), float(y)) for x, y in zip(self.caster_x, ys, strict=True))
-
-    @property
-    def condim(self) -> int:
-        """Contact dimensionality of the wheel-floor contacts."""
-        if self.friction[2] > 0:
-            return 6
-        return 4 if self.friction[1] > 0 else 3
-
-
-@dataclass(frozen=True)
-class ArmBody:
-    """One moving body of the arm: where its joint is and what it weighs.
-
-    Attributes
-    ----------
-    name : str
-    parent : int
-        Index of the parent in the arm's body list, -1 for the platform.
-    pos : numpy.ndarray, shape (3,)
-        Origin of the body frame in the parent's frame, at ``q_m = 0``.
-    rot : numpy.ndarray, shape (3, 3)
-        Axes of the body frame in the parent's, at ``q_m = 0``.
-    axis : numpy.ndarray, shape (3,)
-        Joint axis in the body frame (through its origin).
-    prismatic : bool
-        Slide joint (else hinge).
-    mass : float
-    com : numpy.ndarray, shape (3,)
-        Centre of mass in the body frame.
-    inertia : numpy.ndarray, shape (3, 3)
-        About the centre of mass, body axes (as :meth:`MobileManipulator.body_inertias`).
-    """
-
-    name: str
-    parent: int
-    pos: np.ndarray
-    rot: np.ndarray
-    axis: np.ndarray
-    prismatic: bool
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-
-
-@dataclass(frozen=True)
-class MobileTree:
-    """The mechanism of a mobile manipulator, as MuJoCo needs it.
-
-    Attributes
-    ----------
-    name : str
-    platform_mass : float
-    platform_com : numpy.ndarray, shape (3,)
-        In the platform frame (on the floor under the axle midpoint, x ahead).
-    platform_inertia : numpy.ndarray, shape (3, 3)
-        About the centre of mass, platform axes.
-    wheel_radius, half_track : float
-    wheel_signs : tuple of float
-        The wheels' joint axes are ``sign * (0, 1, 0)`` (right, left).
-    wheel_inertia : tuple of float
-        Spin inertia of each wheel in the model (0: none).
-    arm : tuple of ArmBody
-        In the model's body order (``body_inertias()[1:]``) and joint order (``q_m``).
-    ee_body : int
-        Index into ``arm`` of the body carrying the guidance point (-1: the platform).
-    ee_point : numpy.ndarray, shape (3,)
-        The guidance point in that body's frame.
-    payload : float
-        A point mass at the guidance point (kg).
-    gravity : numpy.ndarray, shape (3,)
-    effort_limits : tuple of float
-        Per input of ``u`` (inf: none).
-    armature : tuple of float
-        The rotors' reflected inertia per entry of ``z`` (wheels, then joints), MuJoCo's
-        ``joint.armature``; empty: none.
-    """
-
-    name: str
-    platform_mass: float
-    platform_com: np.ndarray
-    platform_inertia: np.ndarray
-    wheel_radius: float
-    half_track: float
-    wheel_signs: tuple[float, float]
-    wheel_inertia: tuple[float, float]
-    arm: tuple[ArmBody, ...]
-    ee_body: int
-    ee_point: np.ndarray
-    payload: float
-    gravity: np.ndarray
-    effort_limits: tuple[float, ...]
-    armature: tuple[float, ...] = ()
-
-
-def _reference_tree(model: UnicycleRPR) -> MobileTree:
-    """The reference robot (docs/robots.md): mount M at ``(l, 0, h)``, joint 1 yaw at M,
-    joint 2 sliding up from M, joint 3 pitching (about y) at the carriage, link 3 along
-    its local +z."""
-    p = model.params
-    eye, zero = np.eye(3), np.zeros(3)
-    ez, ey = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
-    rod = p.link3_mass * p.link3_length**2 / 12.0
-
-    def diag(*values: float) -> np.ndarray:
-        return np.diag(np.array(values, dtype=float))
-
-    mount = np.array([p.mount_offset, 0.0, p.mount_height], dtype=float)
-    arm = (
-        ArmBody(
-            "link1", -1, mount, eye, ez, False, p.link1_mass, zero, diag(0, 0, p.link1_inertia)
-        ),
-        ArmBody("link2", 0, zero, eye, ez, True, p.link2_mass, zero, diag(0, 0, p.link2_inertia)),
-        ArmBody(
-            "link3",
-            1,
-            zero,
-            eye,
-            ey,
-            False,
-            p.link3_mass,
-            np.array([0.0, 0.0, 0.5 * p.link3_length]),
-            diag(rod, rod, 0.0),
-        ),
-    )
-    return MobileTree(
-        name="unicycle_rpr",
-        platform_mass=float(p.platform_mass),
-        platform_com=np.zeros(3),
-        platform_inertia=diag(0, 0, p.platform_inertia),
-        wheel_radius=float(p.wheel_radius),
-        half_track=float(p.half_track),
-        wheel_signs=(1.0, 1.0),
-        wheel_inertia=(0.0, 0.0),
-        arm=arm,
-        ee_body=2,
-        ee_point=np.array([0.0, 0.0, p.link3_length]),
-        payload=0.0,
-        gravity=np.array([0.0, 0.0, -p.gravity]),
-        effort_limits=(math.inf,) * 5,
-    )
-
-
-def _urdf_tree(model: UrdfMobileManipulator) -> MobileTree:
-    """A URDF robot: frame ``k >= 1`` is the child of actuated joint ``k - 1``, placed by
-    ``placements[k - 1]`` in its parent frame and moving about ``axes[k - 1]``."""
-    arm = []
-    for j in range(model.n_m):
-        place = np.asarray(model.placements[j], dtype=float)
-        arm.append(
-            ArmBody(
-                name=model.body_names[j + 1],
-                parent=int(model.parents[j]) - 1,
-                pos=place[:3, 3].copy(),
-                rot=place[:3, :3].copy(),
-                axis=np.asarray(model.axes[j], dtype=float),
-                prismatic=bool(model.prismatic[j]),
-                mass=float(model.masses[j + 1]),
-                com=np.asarray(model.coms[j + 1], dtype=float),
-                inertia=np.asarray(model.inertias[j + 1], dtype=float),
-            )
-        )
-    spin = np.asarray(model.wheel_inertia, dtype=float)
-    return MobileTree(
-        name=model.name,
-        platform_mass=float(model.masses[0]),
-        platform_com=np.asarray(model.coms[0], dtype=float),
-        platform_inertia=np.asarray(model.inertias[0], dtype=float),
-        wheel_radius=float(model.wheel_radius),
-        half_track=float(model.half_track),
-        wheel_signs=(float(model.wheel_signs[0]), float(model.wheel_signs[1])),
-        wheel_inertia=(float(spin[0]), float(spin[1])),
-        arm=tuple(arm),
-        ee_body=int(model.ee_frame) - 1,
-        ee_point=np.asarray(model.ee_point, dtype=float),
-        payload=0.0,
-        gravity=np.asarray(model.gravity_vector, dtype=float),
-        effort_limits=tuple(float(e) for e in model.effort_limits),
-        armature=tuple(float(a) for a in np.asarray(model.joint_armature)),
-    )
-
-
-def mobile_tree(model: MobileManipulator) -> MobileTree:
-    """The mechanism of ``model`` (see :class:`MobileTree`).
-
-    Raises
-    ------
-    InputError
-        ``plant.kind``: a description this module cannot read the joints of.
-    """
-    if isinstance(model, UnicycleRPR):
-        tree = _reference_tree(model)
-    elif isinstance(model, UrdfMobileManipulator):
-        tree = _urdf_tree(model)
-    else:
-        raise InputError(
-            "plant.kind",
-            f"no MuJoCo model for {type(model).__name__}: only the reference robot and URDF "
-            "robots are supported",
-        )
-    payload = getattr(model, "payload_mass", None)
-    if payload is not None:
-        tree = dataclasses.replace(tree, payload=float(payload))
-    return tree
-
-
-#: MuJoCo rejects a moving body with a principal moment below mjMINVAL (a thin rod's axial
-#: moment is 0): such moments are raised to this fraction of the body's largest (1e-9 of a
-#: link's inertia changes nothing measurable, and keeps the tensor well within float64).
-MIN_MOMENT_RATIO = 1e-9
-
-
-def realizable(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``inertia`` made acceptable to MuJoCo with the least addition, and the addition.
-
-    A rigid body's principal moments satisfy ``I_a <= I_b + I_c``. Where the largest
-    exceeds the sum of the others (a body given only its yaw inertia), the two smaller are
-    raised equally until it does not (for ``diag(0, 0, c)``: ``diag(c/2, c/2, c)``, a flat
-    lamina). Then every moment is raised to at least :data:`MIN_MOMENT_RATIO` times the
-    largest (a thin rod's zero axial moment). The largest moment and the principal axes
-    are kept.
-
-    Parameters
-    ----------
-    inertia : numpy.ndarray, shape (3, 3)
-        Symmetric positive semi-definite, not zero.
-
-    Returns
-    -------
-    inertia : numpy.ndarray, shape (3, 3)
-    added : numpy.ndarray, shape (3, 3)
-        What was added (zero when nothing was needed).
-    """
-    sym = 0.5 * (inertia + inertia.T)
-    moments, axes = np.linalg.eigh(sym)  # ascending
-    new = moments.copy()
-    deficit = new[2] - new[0] - new[1]
-    if deficit > 0:
-        # A relative margin so that rounding in MuJoCo's own eigen-decomposition does not
-        # make the lamina fail its check.
-        new[:2] += 0.5 * deficit * (1.0 + 1e-9)
-    new = np.maximum(new, MIN_MOMENT_RATIO * new[2])
-    if np.array_equal(new, moments):
-        return sym, np.zeros((3, 3))
-    added = axes @ np.diag(new - moments) @ axes.T
-    return sym + added, added
-
-
-def realizable_keeping_yaw(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``inertia`` made acceptable to MuJoCo by adding to its roll and pitch moments only.
-
-    For a body that only ever yaws (the platform): :func:`realizable` fills along the
-    principal axes, which for a tensor with an ``xz`` product (a centre of mass off the
-    yaw axis, e.g. a UR5's base merged into the platform) tilts away from ``z`` and so
-    changes the yaw inertia the model does have. Here ``a (e_x e_x^T + e_y e_y^T)`` is
-    added, the smallest ``a >= 0`` (bisection) that makes it realizable, so the third row
-    and column, all the model's yaw dynamics sees, are kept exactly; then
-    :func:`realizable` for what rounding leaves.
-
-    Parameters
-    ----------
-    inertia : numpy.ndarray, shape (3, 3)
-        Symmetric, about the centre of mass, in axes whose ``z`` is the yaw axis.
-
-    Returns
-    -------
-    inertia : numpy.ndarray, shape (3, 3)
-    added : numpy.ndarray, shape (3, 3)
-    """
-    sym = 0.5 * (inertia + inertia.T)
-    plane = np.diag([1.0, 1.0, 0.0])
-
-    def ok(a: float) -> bool:
-        m = np.linalg.eigvalsh(sym + a * plane)
-        return bool(m[0] > 0 and m[2] <= (m[0] + m[1]) * (1.0 - 1e-9))
-
-    if ok(0.0):
-        return realizable(sym)
-    low, high = 0.0, max(float(np.abs(sym).max()), 1e-12)
-    while not ok(high):
-        high *= 2.0
-    for _ in range(80):
-        mid = 0.5 * (low + high)
-        low, high = (low, mid) if ok(mid) else (mid, high)
-    filled, rest = realizable(sym + high * plane)
-    return filled, high * plane + rest
-
-
-def _about_com(mass: float, com: np.ndarray, inertia: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """Inertia (3, 3) about ``point`` of a body with ``inertia`` about its ``com``."""
-    d = np.asarray(com, dtype=float) - np.asarray(point, dtype=float)
-    return np.asarray(inertia, dtype=float) + mass * (d @ d * np.eye(3) - np.outer(d, d))
-
-
-def _quat(rot: np.ndarray) -> np.ndarray:
-    out = np.zeros(4)
-    mujoco.mju_mat2Quat(out, np.ascontiguousarray(rot, dtype=float).ravel())
-    return out
-
-
-def _set_inertial(body: mujoco.MjsBody, mass: float, com: np.ndarray, inertia: np.ndarray) -> None:
-    """Explicit inertial: principal moments and axes (MuJoCo's ``fullinertia`` rejects
-    semi-definite tensors such as a thin rod's or a massless body's)."""
-    body.explicitinertial = True
-    body.mass = float(mass)
-    body.ipos = np.asarray(com, dtype=float)
-    i = 0.5 * (np.asarray(inertia, dtype=float) + np.asarray(inertia, dtype=float).T)
-    if np.count_nonzero(i - np.diag(np.diag(i))) == 0:
-        # Already principal in the body axes: keep them (no eigen-solver reordering).
-        moments, axes = np.diag(i).copy(), np.eye(3)
-    else:
-        moments, axes = np.linalg.eigh(i)
-        if np.linalg.det(axes) < 0:
-            axes[:, 2] = -axes[:, 2]
-    body.inertia = np.maximum(moments, 0.0)
-    body.iquat = _quat(axes)
-
-
 @dataclass(frozen=True)
 class MujocoBuild:
     """A compiled MuJoCo model of a mobile manipulator and what was added to the model.
@@ -640,7 +185,8 @@ class MujocoBuild:
         MuJoCo actuator of each input (``u`` order: right wheel, left wheel, arm joints).
     inertia_fill : dict
         ``{body: (3, 3) array}``: the inertia (about the centre of mass, body axes) added
-        to make a body realizable (see :func:`realizable`); absent bodies have none.
+        to make a body realizable (see :func:`~pathfollow.sim.mujoco_inertia.realizable`);
+        absent bodies have none.
     wheel_inertia : tuple of float
         The wheels' spin inertia about the axle (right, left); where the model has one it
         is the model's, so only the reference robot's massless wheels differ from it.
@@ -709,10 +255,11 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
     Parameters
     ----------
     model
-        The robot to simulate: the reference robot or a URDF robot (with or without a
-        payload).
+        The robot to simulate: a description that states its mechanism (the reference
+        robot or a URDF robot, with or without a payload).
     settings
-        Contacts, wheels, casters and integration (default :class:`MujocoSettings`).
+        Contacts, wheels, casters and integration (default
+        :class:`~pathfollow.sim.mujoco_settings.MujocoSettings`).
 
     Returns
     -------
@@ -721,10 +268,17 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
     Raises
     ------
     InputError
-        An unsupported description, or casters that leave the base unsupported.
+        ``plant.kind``: a description without a mechanism; ``plant.caster_x``: casters
+        that leave the base unsupported.
     """
     st = settings if settings is not None else MujocoSettings()
-    tree = mobile_tree(model)
+    tree = model.mechanism()
+    if tree is None:
+        raise InputError(
+            "plant.kind",
+            f"no MuJoCo model for {type(model).__name__}: its description states no mechanism "
+            "(bodies, joints, wheels); the reference robot and URDF robots do",
+        )
     r, b = tree.wheel_radius, tree.half_track
     if any(abs(x) <= st.caster_radius for x in st.caster_x):
         raise InputError("plant.caster_x", "a caster must not sit on the wheel axle")
@@ -736,7 +290,7 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
     spec.compiler.autolimits = True
     opt = spec.option
     opt.timestep = st.timestep
-    opt.integrator = _INTEGRATORS[st.integrator]
+    opt.integrator = INTEGRATORS[st.integrator]
     opt.gravity = tree.gravity
     opt.cone = (
         mujoco.mjtCone.mjCONE_ELLIPTIC if st.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
@@ -766,9 +320,9 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
     if not mass > 0:
         raise InputError("plant.wheel_mass", f"the wheels weigh more than the platform ({mass})")
     com = (tree.platform_mass * tree.platform_com - st.wheel_mass * sum(centres)) / mass
-    inertia = _about_com(tree.platform_mass, tree.platform_com, tree.platform_inertia, com)
+    inertia = about_com(tree.platform_mass, tree.platform_com, tree.platform_inertia, com)
     for c, i in zip(centres, wheel_inertias, strict=True):
-        inertia = inertia - _about_com(st.wheel_mass, c, i, com)
+        inertia = inertia - about_com(st.wheel_mass, c, i, com)
     # The platform only ever yaws: fill its roll and pitch, never its yaw.
     inertia, added = realizable_keeping_yaw(inertia)
     if np.any(added):
@@ -777,7 +331,7 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
     base = world.add_body()
     base.name = BASE_BODY
     base.add_freejoint().name = "base"
-    _set_inertial(base, mass, com, inertia)
+    set_inertial(base, mass, com, inertia)
     box = base.add_geom()
     box.type = mujoco.mjtGeom.mjGEOM_BOX
     box.size = np.array([0.3, max(b - 0.5 * st.wheel_width - 0.01, 0.05), 0.05])
@@ -805,7 +359,7 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
         wheel = base.add_body()
         wheel.name = joint_name + "_link"
         wheel.pos = centres[side]
-        _set_inertial(wheel, st.wheel_mass, np.zeros(3), wheel_inertias[side])
+        set_inertial(wheel, st.wheel_mass, np.zeros(3), wheel_inertias[side])
         hinge = wheel.add_joint()
         hinge.name = joint_name
         hinge.type = mujoco.mjtJoint.mjJNT_HINGE
@@ -815,7 +369,7 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
         disc.type = mujoco.mjtGeom.mjGEOM_CYLINDER
         disc.size = np.array([r, 0.5 * st.wheel_width, 0.0])
         # A cylinder's axis is its local z: turn it onto the axle (y).
-        disc.quat = _quat(np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]))
+        disc.quat = quat(np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]))
         disc.rgba = np.array([0.1, 0.1, 0.1, 1.0])
         contact = disc
         if st.wheel_contact == "point":
@@ -839,11 +393,11 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
         body = parent.add_body()
         body.name = arm.name
         body.pos = np.asarray(arm.pos, dtype=float)
-        body.quat = _quat(arm.rot)
+        body.quat = quat(arm.rot)
         inertia, added = realizable(arm.inertia)
         if np.any(added):
             fill[arm.name] = added
-        _set_inertial(body, arm.mass, arm.com, inertia)
+        set_inertial(body, arm.mass, arm.com, inertia)
         joint = body.add_joint()
         joint.name = f"{arm.name}_joint"
         joint.type = mujoco.mjtJoint.mjJNT_SLIDE if arm.prismatic else mujoco.mjtJoint.mjJNT_HINGE
@@ -872,7 +426,7 @@ def mujoco_spec(model: MobileManipulator, settings: MujocoSettings | None = None
         load = ee_parent.add_body()
         load.name = "payload"
         load.pos = np.asarray(tree.ee_point, dtype=float)
-        _set_inertial(load, tree.payload, np.zeros(3), np.zeros((3, 3)))
+        set_inertial(load, tree.payload, np.zeros(3), np.zeros((3, 3)))
 
     actuators = []
     for name, limit in zip((*WHEEL_JOINTS, *joints), tree.effort_limits, strict=True):

@@ -34,7 +34,9 @@ reading of ``mjData`` used to see its last (a difference of order one step).
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Any
 
 import jax.numpy as jnp
 import mujoco
@@ -52,11 +54,12 @@ from pathfollow.sim.mujoco_model import (
     WHEEL_JOINTS,
     WHEEL_POS_SENSORS,
     MujocoBuild,
-    MujocoSettings,
     captured_warnings,
     mujoco_spec,
     wheel_contact_slots,
 )
+from pathfollow.sim.mujoco_settings import MujocoSettings
+from pathfollow.sim.plants import ModelPlant
 
 #: MuJoCo warnings kept (the first ones say what went wrong; it repeats them).
 _KEPT_WARNINGS = 10
@@ -98,6 +101,10 @@ class MujocoPlant:
         :class:`~pathfollow.sim.plants.ModelPlant`'s: MuJoCo clamps each input to
         ``[-limit, limit]`` (its actuators' ``ctrlrange``), replacing the description's
         own limits. None: the description's (a URDF's ``effort``), if any.
+    reduced : ModelPlant, optional
+        The reduced model of this robot, along which a run's outputs are evaluated and
+        its twin runs (:class:`~pathfollow.sim.plants.Plant`); default ``model`` with
+        ``limits``.
 
     Attributes
     ----------
@@ -120,6 +127,7 @@ class MujocoPlant:
         settings: MujocoSettings | None = None,
         record: bool = True,
         limits: np.ndarray | None = None,
+        reduced: ModelPlant | None = None,
     ) -> None:
         self.description = model
         self.settings = settings if settings is not None else MujocoSettings()
@@ -197,6 +205,9 @@ class MujocoPlant:
             m.actuator_ctrlrange[self._actuators] = np.where(
                 finite[:, None], np.column_stack([-lim, lim]), 0.0
             )
+        if reduced is None:
+            reduced = ModelPlant(model, None if self.limits is None else jnp.asarray(self.limits))
+        self.reduced = reduced
         self._theta = 0.0
         self.unstable_at: float | None = None
         self.warnings: list[str] = []
@@ -528,6 +539,16 @@ class MujocoPlant:
         times = np.array(self._qpos_t, dtype=float)
         qpos = np.array(self._qpos, dtype=float).reshape(-1, int(self.model.nq))
         return times, qpos
+
+    # -- Plant ----------------------------------------------------------------------------
+    def describe(self) -> dict[str, Any]:
+        """``summary.json``'s ``plant.mujoco``: the settings (:class:`MujocoSettings`)."""
+        return {"mujoco": dataclasses.asdict(self.settings)}
+
+    def frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`qpos_history`: what MuJoCo's renderer redraws the run from
+        (:func:`pathfollow.viz.mujoco_render.render_mujoco_animation`)."""
+        return self.qpos_history()
 
     def save_records(self, path: str, *, with_qpos: bool = False) -> None:
         """Write :meth:`records` to an ``.npz`` file.

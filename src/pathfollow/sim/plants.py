@@ -9,6 +9,10 @@ robot that is simulated. Two kinds:
 * a host-loop plant (:class:`HostPlant`): an external engine stepped from Python
   (``reset``, then ``step(tau, dt)`` per controller sample), such as a physics simulator.
 
+Both are a :class:`Plant`: what a run reports of its plant beyond the states (per-step
+records, when the engine found the run unstable, its settings and its own frames) and the
+reduced model (:attr:`Plant.reduced`) along which the run's outputs are evaluated.
+
 When the plant is the controller's own model (no ``[plant]`` table), the continuous loop
 takes the exact cancellation of eq. 29 and integrates the velocity error alone
 (:func:`pathfollow.sim.fields.matched_explicit`).
@@ -16,7 +20,7 @@ takes the exact cancellation of eq. 29 and integrates the velocity error alone
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import equinox as eqx
 import jax
@@ -72,6 +76,81 @@ class ModelPlant(eqx.Module):
         zdot : jax.Array, shape (n_z,)
         """
         return forward_dynamics(self.model, q, z, tau, force)
+
+    # -- Plant: a compiled plant has no engine of its own beside the model --------------
+    @property
+    def reduced(self) -> ModelPlant:
+        """The plant itself: its outputs are its own model's."""
+        return self
+
+    @property
+    def unstable_at(self) -> None:
+        """None: the compiled loop reports a divergence in its own status."""
+        return None
+
+    @property
+    def warnings(self) -> list[str]:
+        """No engine warnings: ``[]``."""
+        return []
+
+    def records(self) -> dict[str, np.ndarray]:
+        """No per-step records: ``{}``."""
+        return {}
+
+    def describe(self) -> dict[str, Any]:
+        """No engine settings: ``{}``."""
+        return {}
+
+    def frames(self) -> None:
+        """None: the run is drawn from its trajectory
+        (:func:`pathfollow.viz.animation.write_animation`)."""
+        return None
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What a run simulates, as the runner sees it: a :class:`ModelPlant` or a host-loop
+    plant (:class:`HostPlant`, e.g. :class:`~pathfollow.sim.mujoco_plant.MujocoPlant`).
+
+    Attributes
+    ----------
+    reduced : ModelPlant
+        The reduced model along which the run's outputs (``d``, ``z_ref``, ...) are
+        evaluated and on which a host-loop run's twin runs; a :class:`ModelPlant` is its
+        own.
+    unstable_at : float or None
+        When the engine found the simulation unstable (s), else None.
+    warnings : list of str
+        The engine's own warnings since the run started (the first few).
+    """
+
+    @property
+    def reduced(self) -> ModelPlant: ...
+
+    @property
+    def unstable_at(self) -> float | None: ...
+
+    @property
+    def warnings(self) -> list[str]: ...
+
+    def records(self) -> dict[str, np.ndarray]:
+        """Per-step measurements of the last run, written as ``plant_contacts.npz``
+        (docs/results.md); ``{}`` for none."""
+
+    def describe(self) -> dict[str, Any]:
+        """The engine's settings as ``summary.json``'s ``plant`` entries (``{}``: none)."""
+
+    def frames(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The engine's own states over the last run, from which its renderer redraws it
+        (MuJoCo's: ``(times, qpos)`` of
+        :meth:`~pathfollow.sim.mujoco_plant.MujocoPlant.qpos_history`), or None: the run
+        is drawn from its trajectory.
+
+        Returns
+        -------
+        times : numpy.ndarray, shape (K,)
+        states : numpy.ndarray, shape (K, n)
+        """
 
 
 @runtime_checkable

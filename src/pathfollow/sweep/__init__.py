@@ -11,12 +11,7 @@ Importing this package imports neither JAX nor Dask.
 
 from __future__ import annotations
 
-from pathfollow.sweep.definition import (
-    Sweep,
-    Variant,
-    builtin_sweeps,
-    load_sweep,
-    sweep_from_mapping,
-)
+from pathfollow.sweep.definition import builtin_sweeps, load_sweep, sweep_from_mapping
+from pathfollow.sweep.variants import Sweep, Variant
 
 __all__ = ["Sweep", "Variant", "builtin_sweeps", "load_sweep", "sweep_from_mapping"]

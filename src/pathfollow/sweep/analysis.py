@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from pathfollow.sweep.results import read_rows
 
 if TYPE_CHECKING:
-    from pathfollow.sweep.definition import Sweep
+    from pathfollow.sweep.variants import Sweep
 
 TS_KEY = "controller.sample_time"
 #: A completed digital run whose path error after the approach exceeds this (m) is not

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from pathfollow.viz.run_figures import arrival_time, demand_ratios
+from pathfollow.sim.trajectory_analysis import arrival_time, demand_ratios
 from pathfollow.viz.style import DPI, save_figure
 
 #: Colour and line style per run, in the order the runs are given.

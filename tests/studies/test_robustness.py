@@ -3,7 +3,7 @@
 The slow tests run real closed loops (paper-k4 over 6.5 s: the approach and half a second
 after it), one of each kind. The whole study's numbers (error linear in the payload, mass
 errors both ways, noise) are checked where ``pathfollow paper`` produces them
-(:mod:`pathfollow.paper_checks`: the Checks table of report.md). The last test replaces
+(:mod:`pathfollow.studies.paper_checks`: the Checks table of report.md). The last test replaces
 the runs by synthetic rows and checks what the report writes and links.
 """
 
@@ -18,8 +18,9 @@ from urllib.parse import urlsplit
 import pytest
 from rich.console import Console
 
-from pathfollow import report, robustness
 from pathfollow.errors import InputError
+from pathfollow.studies import paper_report, robustness, robustness_cases, robustness_table
+from pathfollow.studies.paper_layout import ROBUSTNESS_FOLDER
 
 T_END = 6.5
 #: One case of each kind of run: the nominal and a loaded mismatched plant (continuous), a
@@ -30,7 +31,7 @@ LABELS = ("payload 0 kg", "payload 1 kg", "noise σ_q = 1e-05")
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("robustness")
-    cases = robustness.select_cases(*LABELS)
+    cases = robustness_cases.select_cases(*LABELS)
     result = robustness.robustness_study(out, console=Console(quiet=True), t_end=T_END, cases=cases)
     return out, {r["case"]: r for r in result["rows"]}, result
 
@@ -74,10 +75,10 @@ def test_bad_horizon_and_unknown_case_are_input_errors(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="approach plus 1 s"):
         robustness.robustness_study(tmp_path, t_end=5.5)
     with pytest.raises(InputError, match="unknown case"):
-        robustness.select_cases("payload 3 kg")
+        robustness_cases.select_cases("payload 3 kg")
 
 
-def _fake_row(case: robustness.Case, t_end: float) -> dict[str, Any]:
+def _fake_row(case: robustness_cases.Case, t_end: float) -> dict[str, Any]:
     base = {"payload": 6.4e-4, "mass": 3e-4, "gain": 3.2e-4, "digital": 1e-10}
     err = base.get(case.group, 1e-5) * (case.value if case.group == "payload" else 1.0)
     if case.group == "payload" and case.value == 0:
@@ -113,13 +114,14 @@ def test_report_section_links_exist_and_quotes_the_rows(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(robustness, "run_case", _fake_row)
-    result = robustness.robustness_study(tmp_path / report.ROBUSTNESS_FOLDER, Console(quiet=True))
+    result = robustness.robustness_study(tmp_path / ROBUSTNESS_FOLDER, Console(quiet=True))
     md = result["markdown"]
     # The reading quotes the rows: 1 kg error, the gain ratios (0.52 and 0.50).
     assert "6.4e-04" not in md and "0.00064 m" in md
     assert "doubling K_d multiplies it by 0.50" in md and "doubling K_k multiplies it by 0.52" in md
     assert "**yes** (diverged" in md  # the synthetic 2-sample delay
-    assert robustness.gain_ratios(result["rows"]) == pytest.approx({"K_k": 0.515625, "K_d": 0.5})
+    ratios = robustness_table.gain_ratios(result["rows"])
+    assert ratios == pytest.approx({"K_k": 0.515625, "K_d": 0.5})
     summary = {
         "scenario": "paper-k4",
         "path": {"continuity_at_knots": [3], "knots": [5.0]},
@@ -133,14 +135,12 @@ def test_report_section_links_exist_and_quotes_the_rows(
         "solver": {"num_steps": 1},
         "wall_time_s": 1.0,
     }
-    path = report.render_paper_report(
+    path = paper_report.write_report_md(
         tmp_path, {"paper-k4": summary}, None, False, 1.0, robustness=result
     )
     text = path.read_text(encoding="utf-8")
     assert "## Robustness" in text
     targets = [t for t in re.findall(r"\]\(([^)\s]+)\)", text) if not urlsplit(t).scheme]
-    ours = [t for t in targets if t.startswith(f"{report.ROBUSTNESS_FOLDER}/")]
-    assert {f"{report.ROBUSTNESS_FOLDER}/{f}" for f in ("robustness.png", "robustness.md")} <= set(
-        ours
-    )
+    ours = [t for t in targets if t.startswith(f"{ROBUSTNESS_FOLDER}/")]
+    assert {f"{ROBUSTNESS_FOLDER}/{f}" for f in ("robustness.png", "robustness.md")} <= set(ours)
     assert all((tmp_path / t).is_file() for t in ours), ours

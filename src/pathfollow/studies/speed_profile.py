@@ -31,7 +31,7 @@ VARIANTS: dict[str, str] = {
 }
 
 
-def variant(name: str, which: str):
+def variant_scenario(name: str, which: str):
     """The scenario ``name`` as variant ``which`` (a key of :data:`VARIANTS`)."""
     from pathfollow.errors import InputError
     from pathfollow.scenario import load_scenario, scenario_from_mapping
@@ -106,8 +106,8 @@ def write_comparison(folders: dict[str, Path], out: Path, name: str) -> dict[str
         ``rows``, ``markdown``, ``figures``.
     """
     from pathfollow.runner import prepare
+    from pathfollow.sim.trajectory_analysis import demand_ratios
     from pathfollow.viz.profile_figures import speed_profile_figure
-    from pathfollow.viz.run_figures import demand_ratios
 
     loaded = {}
     for key, folder in folders.items():
@@ -115,9 +115,9 @@ def write_comparison(folders: dict[str, Path], out: Path, name: str) -> dict[str
             traj = {k: npz[k] for k in npz.files}
         loaded[key] = (traj, json.loads((folder / "summary.json").read_text()))
     # The plan itself (its grid and rate): cheap beside the runs, and not in their files.
-    setup = prepare(variant(name, "profile"))
+    setup = prepare(variant_scenario(name, "profile"))
     res, end = setup.profile, setup.path.domain[1]
-    limits = np.asarray(setup.plant.limits)
+    limits = np.asarray(setup.plant.reduced.limits)
     rows = [_row(key, loaded[key][1]) for key in VARIANTS if key in loaded]
     for row in rows:
         # Measured against the same limits in every run (the unlimited one has none).
@@ -140,7 +140,7 @@ def write_comparison(folders: dict[str, Path], out: Path, name: str) -> dict[str
     return result
 
 
-def profile_study(
+def speed_profile_study(
     out: Path, console: Console | None = None, name: str = DEFAULT_SCENARIO
 ) -> dict[str, Any]:
     """Run the three variants into ``out`` and write the comparison.
@@ -167,7 +167,7 @@ def profile_study(
     folders = {}
     for i, (key, what) in enumerate(VARIANTS.items(), 1):
         console.print(f"speed-profile {i}/{len(VARIANTS)}: {key} ({what})")
-        folders[key] = run_scenario(variant(name, key), out / key, animation=False).out
+        folders[key] = run_scenario(variant_scenario(name, key), out / key, animation=False).out
     result = write_comparison(folders, out, name)
     result["wall_time_s"] = time.perf_counter() - t0
     return result

@@ -17,8 +17,22 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from pathfollow import report, robustness, runner, study, torque_study
+from pathfollow import runner
 from pathfollow.sim.io import write_json_atomic, write_npz_atomic
+from pathfollow.studies import (
+    knot_spikes,
+    paper,
+    paper_report,
+    robustness,
+    robustness_cases,
+    torques,
+)
+from pathfollow.studies.paper_layout import (
+    KNOT_SPIKE_FOLDER,
+    PAPER_CASES,
+    ROBUSTNESS_FOLDER,
+    TORQUE_FOLDER,
+)
 from pathfollow.viz.run_figures import write_run_figures
 
 KNOT_TIMES = [8.0, 16.0]
@@ -118,7 +132,7 @@ def _torque_case(scenario, folder: Path) -> Path:
     return folder
 
 
-def _robustness_row(case: robustness.Case, t_end: float) -> dict[str, Any]:
+def _robustness_row(case: robustness_cases.Case, t_end: float) -> dict[str, Any]:
     return {
         "case": case.label,
         "group": case.group,
@@ -145,14 +159,14 @@ def no_simulations(monkeypatch: pytest.MonkeyPatch) -> None:
     # In this process: a second process would not see the replacements.
     monkeypatch.setenv("PATHFOLLOW_SIDE_PROCESS", "0")
     monkeypatch.setattr(robustness, "run_case", _robustness_row)
-    monkeypatch.setattr(torque_study, "run_case", _torque_case)
+    monkeypatch.setattr(torques, "run_case", _torque_case)
     monkeypatch.setattr(runner, "run_scenario", _fake_run_scenario)
-    monkeypatch.setattr(study, "_first_knot_setup", lambda name: (None, 8.0))
+    monkeypatch.setattr(knot_spikes, "_first_knot_setup", lambda name: (None, 8.0))
     monkeypatch.setattr(
-        study, "_continuous_rows", lambda label, *args: _study_rows(label, continuous=True)
+        knot_spikes, "_continuous_rows", lambda label, *args: _study_rows(label, continuous=True)
     )
     monkeypatch.setattr(
-        study, "_digital_rows", lambda label, *args: _study_rows(label, continuous=False)
+        knot_spikes, "_digital_rows", lambda label, *args: _study_rows(label, continuous=False)
     )
 
 
@@ -164,46 +178,46 @@ def _link_targets(markdown: str) -> list[str]:
 @pytest.mark.slow
 def test_every_relative_link_of_report_md_exists(tmp_path: Path, no_simulations: None) -> None:
     out = tmp_path / "paper"
-    summaries = report.write_paper_report(out, animation=False, console=Console(quiet=True))
-    assert set(summaries) == set(report.PAPER_CASES)
+    summaries = paper.run_paper_study(out, animation=False, console=Console(quiet=True))
+    assert set(summaries) == set(PAPER_CASES)
     text = (out / "report.md").read_text(encoding="utf-8")
     targets = [t for t in _link_targets(text) if not urlsplit(t).scheme]
     # Fig. 3, every case's figures, and the study's figure.
     assert len(targets) >= 2 + 8 * len(summaries)
     missing = [t for t in targets if not (out / t).is_file()]
     assert not missing, f"report.md links to files that do not exist: {missing}"
-    assert any(t.startswith(f"{report.STUDY_FOLDER}/") for t in targets)
-    assert f"{report.ROBUSTNESS_FOLDER}/robustness.png" in targets
-    for figure in (torque_study.REDUNDANCY_FIGURE, torque_study.LIMITS_FIGURE):
-        assert f"{report.TORQUE_FOLDER}/{figure}" in targets
+    assert any(t.startswith(f"{KNOT_SPIKE_FOLDER}/") for t in targets)
+    assert f"{ROBUSTNESS_FOLDER}/robustness.png" in targets
+    for figure in (torques.REDUNDANCY_FIGURE, torques.LIMITS_FIGURE):
+        assert f"{TORQUE_FOLDER}/{figure}" in targets
 
 
 def test_study_links_are_rebased_onto_its_folder(tmp_path: Path) -> None:
     md = "![knot spikes](knot-spikes.png), [table](sub/t.md), [web](https://example.org/x)"
-    path = report.render_paper_report(
+    path = paper_report.write_report_md(
         tmp_path, {"paper-k3": _summary("paper-k3")}, {"markdown": md, "rows": []}, False, 1.0
     )
     text = path.read_text(encoding="utf-8")
-    folder = report.STUDY_FOLDER
+    folder = KNOT_SPIKE_FOLDER
     assert f"![knot spikes]({folder}/knot-spikes.png)" in text
     assert f"[table]({folder}/sub/t.md)" in text
     assert "[web](https://example.org/x)" in text
 
 
 def test_the_inputs_are_named_from_the_cases_models(tmp_path: Path) -> None:
-    assert report.unicode_name("tau_R") == "τ_R" and report.unicode_name("f_2") == "f_2"
-    assert report.unicode_name("taurus") == "taurus"
+    assert paper_report.unicode_name("tau_R") == "τ_R" and paper_report.unicode_name("f_2") == "f_2"
+    assert paper_report.unicode_name("taurus") == "taurus"
     summaries = {"paper-k3": _summary("paper-k3"), "paper-k4": _summary("paper-k4")}
-    text = report.render_paper_report(tmp_path, summaries, None, False, 1.0).read_text("utf-8")
+    text = paper_report.write_report_md(tmp_path, summaries, None, False, 1.0).read_text("utf-8")
     # From the summaries' robot.inputs: the reference robot's names, as always.
     assert "| max \\|u\\| after 1 s (τ_R, τ_L, τ_1, f_2, τ_3) |" in text
     # Never from a built-in scenario of the same name: a robot that named its inputs
     # otherwise keeps its names.
     mine = {"paper-k4": _summary("paper-k4") | {"robot": {"inputs": ["tau_R", "tau_L", "tau_a"]}}}
-    text = report.render_paper_report(tmp_path, mine, None, False, 1.0).read_text("utf-8")
+    text = paper_report.write_report_md(tmp_path, mine, None, False, 1.0).read_text("utf-8")
     assert "| max \\|u\\| after 1 s (τ_R, τ_L, τ_a) |" in text
     other = {"paper-k3": ("tau_R", "tau_L", "tau_1"), "paper-k4": ("tau_R", "tau_L")}
-    text = report.render_paper_report(
+    text = paper_report.write_report_md(
         tmp_path, summaries, None, False, 1.0, controls=other
     ).read_text("utf-8")
     assert "| max \\|u\\| after 1 s (in the order of each robot's u) |" in text

@@ -24,7 +24,12 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-from pathfollow.paper_layout import PAPER_CASES, ROBUSTNESS_FOLDER, STUDY_FOLDER, TORQUE_FOLDER
+from pathfollow.studies.paper_layout import (
+    KNOT_SPIKE_FOLDER,
+    PAPER_CASES,
+    ROBUSTNESS_FOLDER,
+    TORQUE_FOLDER,
+)
 
 #: The paper's bound on the path error after the approach (m), and the studies' too.
 PATH_ERROR_BOUND_M = 1e-6
@@ -398,7 +403,7 @@ def folder_checks(folder: Path, cases: Sequence[str]) -> list[Check]:
     }
     return paper_checks(
         summaries,
-        rows(folder / STUDY_FOLDER / "knot-spikes.json"),
+        rows(folder / KNOT_SPIKE_FOLDER / "knot-spikes.json"),
         rows(folder / ROBUSTNESS_FOLDER / "robustness.json"),
         rows(folder / TORQUE_FOLDER / "torques.json"),
     )
@@ -420,7 +425,8 @@ def verify_report(folder: Path, cases: Sequence[str] | None = None) -> list[str]
     folder
         The folder ``pathfollow paper --out`` wrote.
     cases
-        The paper's cases expected in it (default :data:`pathfollow.paper_layout.PAPER_CASES`).
+        The paper's cases expected in it (default
+        :data:`pathfollow.studies.paper_layout.PAPER_CASES`).
 
     Returns
     -------

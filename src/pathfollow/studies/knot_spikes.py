@@ -68,7 +68,7 @@ def _continuous_rows(
         ctrls.append(eqx.tree_at(lambda c: c.gains.Kd, c, c.gains.Kd * kd_scale))
     n = len(ctrls)
     raws = simulate_continuous_batch(
-        [setup.plant] * n,
+        [setup.plant.reduced] * n,
         ctrls,
         np.tile(setup.q0, (n, 1)),
         np.tile(setup.z0, (n, 1)),
@@ -82,7 +82,7 @@ def _continuous_rows(
 
 
 def _continuous_row(label, setup, ctrl, raw, knot_t, offset, kd_scale) -> dict:
-    tr = evaluate_outputs(make_loop(setup.plant, ctrl, setup.q0), raw)
+    tr = evaluate_outputs(make_loop(setup.plant.reduced, ctrl, setup.q0), raw)
     t = tr["t"]
     err = np.linalg.norm(tr["d"] - tr["d_des"], axis=1)
     after = setup.controller.reference.approach_time() + 1.0
@@ -124,7 +124,7 @@ def _digital_rows(
             zdot_ref="backward-difference",
             max_path_error=setup.options.solver.max_path_error,
         )
-        raw = simulate_digital(setup.plant, ctrl, setup.q0, setup.z0, setup.u0, opts)
+        raw = simulate_digital(setup.plant.reduced, ctrl, setup.q0, setup.z0, setup.u0, opts)
         n = (
             int(np.argmin(np.all(np.isfinite(raw.ys), axis=1)))
             if not np.all(np.isfinite(raw.ys))

@@ -1,187 +1,30 @@
-"""The robustness study: paper-k4 when the plant is not the controller's model.
+"""The robustness study's table and its reading, every number taken from the study's rows.
 
-``pathfollow study robustness`` runs paper-k4 under
-
-* (a) an unmodelled payload of 0, 0.5, 1 and 2 kg at the end effector,
-* (b) link-3 and platform masses both off by -50, -20, +20 and +50 % (the controller keeps
-  the nominal 1.5 kg and 30 kg),
-* (c) Gaussian measurement noise on q and z of a digital controller (sigma_z = 10 sigma_q),
-* (d) a computation delay of 1 and 2 samples of the digital controller,
-
-plus a digital baseline (neither noise nor delay) and the 1 kg payload with K_k x 2 and with
-K_d x 2, which measure how the steady path error scales with the gains. (a), (b) and the
-gain variants use the continuous controller; (c), (d) and the baseline a digital one
-(Ts = 0.1 ms, below the bound 2 lambda_min(Q*)/k_d ~ 0.34 ms at q0, exact ``zdot_ref``),
-saved at every controller sample: saved at 1 kHz, the peak torques would be those of every
-tenth sample only (the digital loop saves the last torque of each output interval), and the
-10-sample oscillation that two samples of delay excite would alias to a slow one.
-
-Every run covers a shorter horizon than the 40 s path (default 12 s: the 5 s approach and
-the first knot at t = 10 s). Runs of the same kind share one compilation (the masses, gains
-and noise levels are traced arrays): once compiled, a mismatched continuous run of 12 s
-takes ~2-3 s and a digital one ~10-15 s; the first run of each kind also pays for
-compiling (~10-30 s, less when the persistent compilation cache has it).
+:func:`render_markdown` returns the text of ``robustness.md``: a header on paper-k4's
+gains and the runs' settings, one table row per run, a paragraph on what the numbers mean
+and the figure link. :func:`gain_ratios` and :func:`delay_bound` are the two quantities
+the reading explains the errors with.
 """
 
 from __future__ import annotations
 
-import copy
 import math
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.console import Console
 
-from pathfollow.errors import InputError
-from pathfollow.runner import prepare, simulate
-from pathfollow.scenario import load_scenario, scenario_from_mapping
-from pathfollow.sim.io import write_json_atomic, write_text_atomic
+from pathfollow.scenario import load_scenario
+from pathfollow.studies.robustness_cases import (
+    BASE_SCENARIO,
+    GAIN_PAYLOAD_KG,
+    MASS_ERRORS,
+    NOISE_SEED,
+    NOISE_Z_FACTOR,
+    SAMPLE_TIME,
+)
 
-BASE_SCENARIO = "paper-k4"
-#: Default horizon (s): the approach (5 s), one second of settling and the knot at t = 10 s.
-DEFAULT_T_END = 12.0
-#: The digital controller of (c) and (d).
-SAMPLE_TIME = 1e-4
-#: Every controller sample is saved (see the module's docstring).
-DIGITAL_OUTPUT_RATE = 1.0 / SAMPLE_TIME
-PAYLOADS_KG: tuple[float, ...] = (0.0, 0.5, 1.0, 2.0)
-MASS_ERRORS: tuple[float, ...] = (-0.5, -0.2, 0.2, 0.5)
-NOISE_SIGMAS: tuple[float, ...] = (1e-5, 1e-4, 1e-3)
-#: sigma_z / sigma_q (rad/s or m/s per m or rad).
-NOISE_Z_FACTOR = 10.0
-NOISE_SEED = 0
-DELAYS: tuple[int, ...] = (1, 2)
-#: The payload of the gain-scaling variants (kg) and the factor on K_k or K_d.
-GAIN_PAYLOAD_KG = 1.0
-GAIN_FACTOR = 2.0
 CONTROLS = ("τ_R", "τ_L", "τ_1", "f_2", "τ_3")
-GROUPS = ("payload", "mass", "gain", "digital", "noise", "delay")
-
-
-@dataclass(frozen=True)
-class Case:
-    """One run of the study.
-
-    Attributes
-    ----------
-    label : str
-        Shown in the table and the progress lines.
-    group : str
-        One of :data:`GROUPS`.
-    value : float
-        The perturbation: kg (payload), relative mass error (mass), the gain factor
-        (gain), sigma_q (noise), samples (delay), 0 (digital baseline).
-    digital : bool
-        Digital controller (Ts = :data:`SAMPLE_TIME`) instead of the continuous one.
-    edits : dict
-        Tables merged into paper-k4's mapping (``plant``, ``disturbances``,
-        ``controller``).
-    """
-
-    label: str
-    group: str
-    value: float
-    digital: bool = False
-    edits: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-def _payload(mass: float) -> dict[str, Any]:
-    return {"payload": {"mass": float(mass), "at": "end_effector"}}
-
-
-def _cases() -> tuple[Case, ...]:
-    nominal = load_scenario(BASE_SCENARIO)
-    from pathfollow.robot.registry import robot_entry
-
-    params = robot_entry(nominal.robot.model).params_type.from_mapping(nominal.robot.params)
-    kk, kd = nominal.controller.Kk, nominal.controller.Kd
-    cases = [
-        Case(f"payload {m:g} kg", "payload", m, edits={"plant": _payload(m)}) for m in PAYLOADS_KG
-    ]
-    for e in MASS_ERRORS:
-        scaled = {
-            "link3_mass": params.link3_mass * (1.0 + e),
-            "platform_mass": params.platform_mass * (1.0 + e),
-        }
-        cases.append(Case(f"masses {e * 100:+g} %", "mass", e, edits={"plant": {"params": scaled}}))
-    for name, gains in (("K_k", {"Kk": _scaled(kk)}), ("K_d", {"Kd": _scaled(kd)})):
-        cases.append(
-            Case(
-                f"payload {GAIN_PAYLOAD_KG:g} kg, {name} ×{GAIN_FACTOR:g}",
-                "gain",
-                GAIN_FACTOR,
-                edits={"plant": _payload(GAIN_PAYLOAD_KG), "controller": gains},
-            )
-        )
-    cases.append(Case("digital, no noise or delay", "digital", 0.0, digital=True))
-    for s in NOISE_SIGMAS:
-        noise = {"seed": NOISE_SEED, "noise_q": s, "noise_z": NOISE_Z_FACTOR * s}
-        cases.append(
-            Case(f"noise σ_q = {s:g}", "noise", s, digital=True, edits={"disturbances": noise})
-        )
-    for n in DELAYS:
-        cases.append(
-            Case(
-                f"delay {n} sample{'s' if n > 1 else ''}",
-                "delay",
-                float(n),
-                digital=True,
-                edits={"disturbances": {"delay_samples": n}},
-            )
-        )
-    return tuple(cases)
-
-
-def _scaled(gain: float | list[float]) -> float | list[float]:
-    if isinstance(gain, list):
-        return [GAIN_FACTOR * g for g in gain]
-    return GAIN_FACTOR * gain
-
-
-def default_cases() -> tuple[Case, ...]:
-    """Every case of the study, in the order they run (runs of one kind together)."""
-    return _cases()
-
-
-def select_cases(*labels: str) -> tuple[Case, ...]:
-    """The default cases with these labels (in the study's order).
-
-    Raises
-    ------
-    InputError
-        A label that is not a case of the study.
-    """
-    cases = default_cases()
-    known = {c.label for c in cases}
-    unknown = [x for x in labels if x not in known]
-    if unknown:
-        raise InputError(
-            "cases", f"unknown case(s) {unknown}; available: {', '.join(sorted(known))}"
-        )
-    return tuple(c for c in cases if c.label in labels)
-
-
-def case_scenario(case: Case, t_end: float):
-    """paper-k4 with ``case``'s edits, over ``[0, t_end]``."""
-    data = load_scenario(BASE_SCENARIO).model_dump()
-    data["name"] = f"{BASE_SCENARIO}-robustness"
-    data["simulation"]["t_end"] = float(t_end)
-    if case.digital:
-        data["controller"].update(sample_time=SAMPLE_TIME, zdot_ref="exact")
-        data["simulation"]["output_rate"] = DIGITAL_OUTPUT_RATE
-    for table, values in case.edits.items():
-        current = data.get(table) or {}
-        data[table] = {**current, **copy.deepcopy(values)}
-    return scenario_from_mapping(data, f"robustness case {case.label!r}")
-
-
-def _finite(x: Any) -> float | None:
-    v = float(x)
-    return v if math.isfinite(v) else None
 
 
 def delay_bound(samples: int) -> float:
@@ -192,145 +35,6 @@ def delay_bound(samples: int) -> float:
     0.618 for no delay and one and two samples of delay.
     """
     return 2.0 * math.sin(math.pi / (2.0 * (2 * samples + 1)))
-
-
-def run_case(case: Case, t_end: float) -> dict[str, Any]:
-    """Simulate one case and return its row of the table."""
-    t0 = time.perf_counter()
-    setup = prepare(case_scenario(case, t_end))
-    result = simulate(setup)
-    s, tr = result.summary, result.trajectory
-    t, u = tr["t"], tr["controls"]
-    after = t >= setup.controller.reference.approach_time() + 1.0
-    err = tr["d"] - tr["d_des"]
-    peaks_after = np.max(np.abs(u[after]), axis=0) if after.any() else None
-    kd = float(np.max(s["controller"]["Kd"]))
-    loop_gain: dict[str, float | None] = {"sample_loop_gain_q0": None, "sample_loop_gain_max": None}
-    if case.digital:
-        # a = Ts k_d / lambda_min(Q*): at q0, and its largest value along the run.
-        loop_gain = {
-            "sample_loop_gain_q0": 2.0 * SAMPLE_TIME / setup.ts_bound,
-            "sample_loop_gain_max": _finite(SAMPLE_TIME * kd / s["min_lambda_Q"]),
-        }
-    return {
-        "case": case.label,
-        "group": case.group,
-        "value": case.value,
-        "controller": (f"digital, Ts = {SAMPLE_TIME * 1e3:g} ms" if case.digital else "continuous"),
-        "status": s["status"],
-        "completed": bool(s["completed"]),
-        "diverged": s["status"] != "completed",
-        "t_end_s": float(s["t_end"]),
-        "t_end_planned_s": float(t_end),
-        "max_path_error_after_approach": _finite(s["max_path_error_after_approach"]),
-        "final_path_error": _finite(s["final_path_error"]),
-        "max_path_error": _finite(s["max_path_error"]),
-        # Signed, in the path frame: which way the steady error points.
-        "final_error_vector": err[-1].tolist() if len(t) else None,
-        "max_abs_control": [_finite(v) for v in s["max_abs_control"]],
-        "max_abs_control_time_s": (
-            [float(t[i]) for i in np.argmax(np.abs(u), axis=0)] if len(t) else None
-        ),
-        "max_abs_control_after_approach": (
-            [_finite(v) for v in peaks_after] if peaks_after is not None else None
-        ),
-        "Kk": s["controller"]["Kk"],
-        "Kd": s["controller"]["Kd"],
-        "min_lambda_Q": _finite(s["min_lambda_Q"]),
-        **loop_gain,
-        "plant": s["plant"],
-        "simulate_wall_time_s": float(s["wall_time_s"]),
-        "wall_time_s": time.perf_counter() - t0,
-    }
-
-
-def check_t_end(t_end: float, field: str = "t_end") -> float:
-    """``t_end`` if it leaves time after the approach (and is not too long).
-
-    Raises
-    ------
-    InputError
-        Named ``field``: not longer than the approach plus 1 s, or beyond the path's end.
-    """
-    nominal = load_scenario(BASE_SCENARIO)
-    settle = nominal.reference.approach.duration + 1.0
-    full = nominal.run_duration()
-    if not (math.isfinite(t_end) and settle < t_end <= full):
-        raise InputError(
-            field,
-            f"must be longer than the approach plus 1 s ({settle:g} s), so that the path "
-            f"error after the approach is measured, and at most the path's {full:g} s; "
-            f"got {t_end:g}",
-        )
-    return float(t_end)
-
-
-def robustness_study(
-    out: Path,
-    console: Console | None = None,
-    t_end: float = DEFAULT_T_END,
-    cases: Sequence[Case] | None = None,
-) -> dict[str, Any]:
-    """Run the study, write ``robustness.json``, ``robustness.md`` and ``robustness.png``.
-
-    Parameters
-    ----------
-    out
-        The study's folder.
-    console
-        Where the progress goes (default: stderr).
-    t_end
-        Horizon of every run (s); it must leave time after the approach (> 6 s).
-    cases
-        A subset of :func:`default_cases` (default: all of them).
-
-    Returns
-    -------
-    dict
-        ``rows`` (one per run), ``markdown`` (the table and its reading), ``t_end``,
-        ``wall_time_s``.
-
-    Raises
-    ------
-    InputError
-        ``t_end`` too short to measure anything after the approach.
-    """
-    check_t_end(t_end)
-    console = console or Console(stderr=True)
-    out.mkdir(parents=True, exist_ok=True)
-    todo = tuple(cases) if cases is not None else default_cases()
-    rows: list[dict[str, Any]] = []
-    t0 = time.perf_counter()
-    for i, case in enumerate(todo, 1):
-        kind = "digital" if case.digital else "continuous"
-        with console.status(f"robustness {i}/{len(todo)}: {case.label} ({kind}, {t_end:g} s)"):
-            row = run_case(case, t_end)
-        rows.append(row)
-        state = "" if row["completed"] else f", {row['status'].upper()}"
-        console.print(
-            f"  {case.label}: max ‖e_d‖ after the approach "
-            f"{_g(row['max_path_error_after_approach'])} m{state} "
-            f"({row['wall_time_s']:.0f} s, total {time.perf_counter() - t0:.0f} s)"
-        )
-    wall = time.perf_counter() - t0
-    md = render_markdown(rows, t_end, wall)
-    write_json_atomic(
-        out / "robustness.json",
-        {
-            "scenario": BASE_SCENARIO,
-            "t_end_s": t_end,
-            "sample_time_s": SAMPLE_TIME,
-            "noise_z_factor": NOISE_Z_FACTOR,
-            "noise_seed": NOISE_SEED,
-            "wall_time_s": wall,
-            "rows": rows,
-        },
-    )
-    write_text_atomic(out / "robustness.md", md + "\n")
-    from pathfollow.viz.robustness_figures import robustness_figure
-
-    robustness_figure(rows, out / "robustness.png", t_end=t_end)
-    return {"rows": rows, "markdown": md, "t_end": t_end, "wall_time_s": wall}
 
 
 def _g(x: Any, fmt: str = ".3g") -> str:

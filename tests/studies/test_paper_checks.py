@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from pathfollow import paper_checks as pc
+from pathfollow.studies import paper_checks as pc
 
 
 def _summary(case: str) -> dict[str, Any]:
@@ -243,7 +243,7 @@ def test_verify_report_names_missing_files(tmp_path: Path) -> None:
 
 
 def test_the_ci_check_passes_a_good_folder_and_fails_a_broken_one(tmp_path: Path) -> None:
-    script = Path(__file__).resolve().parents[1] / ".ci" / "check_demo.py"
+    script = Path(__file__).resolve().parents[2] / ".ci" / "check_demo.py"
     out = tmp_path / "paper"
     _write_folder(out)
     ok = subprocess.run([sys.executable, script, out], capture_output=True, text=True)

@@ -1,7 +1,7 @@
 """The knot-spike study's machinery on one case and a reduced grid.
 
 The whole study (three cases, four offsets, three sample times, K_d scaled by 2 and 4) runs
-in ``pathfollow paper``; its numbers are checked there (:mod:`pathfollow.paper_checks`,
+in ``pathfollow paper``; its numbers are checked there (:mod:`pathfollow.studies.paper_checks`,
 the "Checks" table of report.md, which ``make demo`` and CI require to be met). Here: the
 same code path writes the table, the figure and the JSON, and they agree.
 """
@@ -13,7 +13,7 @@ import json
 import pytest
 
 from pathfollow.errors import InputError
-from pathfollow.study import knot_spike_study
+from pathfollow.studies.knot_spikes import knot_spike_study
 
 pytestmark = pytest.mark.slow
 

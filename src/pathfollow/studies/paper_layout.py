@@ -7,7 +7,7 @@ PAPER_CASES: tuple[str, ...] = ("paper-k3", "paper-k4")
 #: Fig. 3, beside report.md.
 ORDERS_FIGURE = "fig3-bspline-orders.png"
 #: The knot-spike study's folder, beside report.md.
-STUDY_FOLDER = "knot-spikes"
+KNOT_SPIKE_FOLDER = "knot-spikes"
 #: The robustness study's folder, beside report.md.
 ROBUSTNESS_FOLDER = "robustness"
 #: The torque study's folder (redundancy, soft start, limits), beside report.md.

@@ -1,37 +1,30 @@
-"""``pathfollow paper``: the paper's whole study, its figures, and report.md.
+"""report.md of ``pathfollow paper``: the headline numbers beside the paper's claims.
 
-Runs ``paper-k3`` (C2 path) and ``paper-k4`` (C3 path), plus the offset scenarios that
-show where the knot spikes really come from when they are shipped, and the robustness
-study (paper-k4 under payloads, mass errors, noise and delay), writes Fig. 3 and every run
-figure, and tables the headline numbers beside the paper's claims.
+:func:`write_report_md` writes it from the cases' summaries and the studies' results:
+the table of each case's numbers, the *Checks* table
+(:mod:`pathfollow.studies.paper_checks`), what the runs show, links to every figure, and
+each study's own section with its links re-targeted to the study's folder.
 """
 
 from __future__ import annotations
 
 import re
-import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
-from rich.console import Console
 
 from pathfollow import __version__
-from pathfollow.paper_checks import paper_checks, render_checks
-from pathfollow.paper_layout import (
+from pathfollow.sim.io import write_text_atomic
+from pathfollow.studies.paper_checks import paper_checks, render_checks
+from pathfollow.studies.paper_layout import (
+    KNOT_SPIKE_FOLDER,
     ORDERS_FIGURE,
-    PAPER_CASES,
     ROBUSTNESS_FOLDER,
-    STUDY_FOLDER,
     TORQUE_FOLDER,
 )
-from pathfollow.side_process import SideProcess
-from pathfollow.sim.io import write_text_atomic
-
-if TYPE_CHECKING:
-    from pathfollow.runner import StageHook
 
 
 def _g(x: Any, fmt: str = ".3g") -> str:
@@ -125,115 +118,10 @@ def _case_rows(
     return rows
 
 
-def write_paper_report(
-    out: Path,
-    animation: bool = True,
-    *,
-    log: Callable[[str], None] | None = None,
-    stage: StageHook | None = None,
-    console: Console | None = None,
-) -> dict[str, dict[str, Any]]:
-    """Run the paper's cases into ``out/<case>/``, write Fig. 3 and ``out/report.md``.
-
-    Prints nothing itself; the CLI passes the three reporting hooks.
-
-    Parameters
-    ----------
-    out
-        The report's folder.
-    animation
-        Also write each case's ``animation.gif``.
-    log
-        Receives one line per step (``"1/2: paper-k3"``, ``"knot-spike study"``,
-        ``"robustness study"``).
-    stage
-        Progress of each case's run, see :data:`pathfollow.runner.StageHook`.
-    console
-        Where the knot-spike and robustness studies show their progress; default: nowhere.
-
-    Returns
-    -------
-    dict
-        Case name -> its ``summary.json`` content.
-
-    Raises
-    ------
-    PathfollowError
-        JAX's float64 is off (call :func:`pathfollow.configure` first).
-    NumericalError
-        A case failed (its partial results are written).
-    """
-    from pathfollow._jax import require_x64
-    from pathfollow.runner import run_scenario
-    from pathfollow.scenario import builtin_names
-    from pathfollow.viz.path_figures import orders_figure
-
-    require_x64()
-    say = log or (lambda line: None)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    orders_figure(out / ORDERS_FIGURE)
-    summaries: dict[str, dict[str, Any]] = {}
-    cases = list(PAPER_CASES)
-    spikes = "paper-k3-offset" in builtin_names()
-    quiet = console or Console(quiet=True)
-
-    def robustness() -> dict[str, Any]:
-        from pathfollow.robustness import robustness_study
-
-        say("robustness study")
-        return robustness_study(out / ROBUSTNESS_FOLDER, console=quiet)
-
-    def torques() -> dict[str, Any]:
-        from pathfollow.torque_study import torque_study
-
-        say("torque study")
-        return torque_study(out / TORQUE_FOLDER, console=quiet, published=out / "paper-k4")
-
-    with SideProcess() as side:
-        # The knot-spike study (the longest stage) needs nothing of the rest: with a
-        # second core it runs beside them, its progress not shown from there; else after
-        # the cases, in the order of the report.
-        pending = None
-        if spikes:
-            pending = side.submit(
-                _knot_spike_study, out / STUDY_FOLDER, None if side.parallel else quiet
-            )
-            if side.parallel:
-                say("knot-spike study: in a second process")
-        for i, name in enumerate(cases, 1):
-            say(f"{i}/{len(cases)}: {name}")
-            run = run_scenario(name, out / name, figures=True, animation=animation, stage=stage)
-            summaries[name] = run.result.summary
-        if side.parallel:
-            robust, torque_result = robustness(), torques()
-        if pending is not None:
-            say(f"knot-spike study{': waiting for the second process' if side.parallel else ''}")
-        study = pending.get() if pending is not None else None
-        if not side.parallel:
-            robust, torque_result = robustness(), torques()
-    render_paper_report(
-        out,
-        summaries,
-        study,
-        animation,
-        time.perf_counter() - t0,
-        robustness=robust,
-        torques=torque_result,
-    )
-    return summaries
-
-
-def _knot_spike_study(out: Path, console: Console | None) -> dict[str, Any]:
-    from pathfollow.study import knot_spike_study
-
-    return knot_spike_study(out, console=console or Console(quiet=True))
-
-
-def render_paper_report(
+def write_report_md(
     out: Path,
     summaries: dict[str, dict[str, Any]],
-    study: dict[str, Any] | None,
+    knot_spikes: dict[str, Any] | None,
     animation: bool,
     wall_time: float,
     robustness: dict[str, Any] | None = None,
@@ -246,23 +134,23 @@ def render_paper_report(
     ----------
     out
         The report's folder; the cases' results are in ``out/<case>/``, the study's in
-        ``out/`` :data:`STUDY_FOLDER`.
+        ``out/`` :data:`KNOT_SPIKE_FOLDER`.
     summaries
         Case name -> its ``summary.json`` content.
-    study
-        What :func:`pathfollow.study.knot_spike_study` returned, or None.
+    knot_spikes
+        What :func:`pathfollow.studies.knot_spikes.knot_spike_study` returned, or None.
     animation
         Whether the cases have an ``animation.gif`` to link to.
     wall_time
         Seconds the whole report took (shown in its header).
     robustness
-        What :func:`pathfollow.robustness.robustness_study` returned (its results in
+        What :func:`pathfollow.studies.robustness.robustness_study` returned (its results in
         ``out/`` :data:`ROBUSTNESS_FOLDER`), or None.
     controls
         Case name -> the names of its inputs ``u`` (``model.labels.u``), for the tables;
         default: rebuilt from each case's scenario (:func:`control_names`).
     torques
-        What :func:`pathfollow.torque_study.torque_study` returned (its results in
+        What :func:`pathfollow.studies.torques.torque_study` returned (its results in
         ``out/`` :data:`TORQUE_FOLDER`), or None.
 
     Returns
@@ -287,7 +175,7 @@ def render_paper_report(
         render_checks(
             paper_checks(
                 summaries,
-                None if study is None else study["rows"],
+                None if knot_spikes is None else knot_spikes["rows"],
                 None if robustness is None else robustness["rows"],
                 None if torques is None else torques["rows"],
             )
@@ -318,9 +206,9 @@ def render_paper_report(
             + ", ".join(f"[{cap}]({name}/figures/{f})" for f, cap in fig_map)
             + (f", [animation]({name}/animation.gif)" if animation else "")
         )
-    if study is not None:
+    if knot_spikes is not None:
         # The study's markdown links relative to its own folder (knot-spikes.md is there).
-        study_md = _rebase_links(study["markdown"], STUDY_FOLDER)
+        study_md = _rebase_links(knot_spikes["markdown"], KNOT_SPIKE_FOLDER)
         lines += ["", "## Where the knot spikes come from", "", study_md]
     if robustness is not None:
         robust_md = _rebase_links(robustness["markdown"], ROBUSTNESS_FOLDER)

@@ -144,12 +144,9 @@ def torque_study(
     dict
         ``rows`` (one per run), ``markdown``, ``figures`` (paths), ``wall_time_s``.
     """
-    from pathfollow.runner import robot_model
-    from pathfollow.scenario import load_scenario
-    from pathfollow.viz.comparison_figures import (
-        limits_comparison_figure,
-        redundancy_comparison_figure,
-    )
+    from pathfollow.scenario import load_scenario, robot_model
+    from pathfollow.viz.limits_comparison import limits_comparison_figure
+    from pathfollow.viz.redundancy_comparison import redundancy_comparison_figure
 
     console = console or Console(quiet=True)
     t0 = time.perf_counter()
