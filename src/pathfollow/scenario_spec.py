@@ -410,11 +410,19 @@ class Scenario(_Strict):
         """
         if self.simulation.t_end is not None:
             return float(self.simulation.t_end)
+        return self.traverse_duration(length)
+
+    def traverse_duration(self, length: float | None = None) -> float:
+        """The time the frame origin needs to cross the domain at the reference's nominal
+        rate (s), whatever ``simulation.t_end`` says: when an ungoverned run arrives.
+
+        ``length`` is the path's arc length (m), needed with ``reference.speed``.
+        """
         a, b = self.path.domain
         if self.path.knots is not None:
             a, b = _knot_domain(self.path.knots, self.path.degree, len(self.path.control_points))
         if self.reference.speed is not None and length is None:
-            raise ValueError("run_duration needs the path's arc length with reference.speed")
+            raise ValueError("the duration needs the path's arc length with reference.speed")
         return self.reference.traverse_time(b - a, math.nan if length is None else length)
 
 

@@ -26,7 +26,7 @@ from pathfollow.control.laws import dynamic_torques
 from pathfollow.errors import InputError
 from pathfollow.robot import G_f
 from pathfollow.robot.reduction import forward_dynamics
-from pathfollow.runner import prepare, run_setup
+from pathfollow.runner import path_length, prepare, run_setup
 from pathfollow.scenario import load_scenario, scenario_from_mapping
 from pathfollow.sim.outputs import lyapunov_terms
 
@@ -219,6 +219,21 @@ def test_governed_run_stays_within_the_limits_and_slows_down(limited_run):
     u_int = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
     np.testing.assert_allclose(traj["path_param"], u_int, atol=1e-6)
     assert traj["path_param"][-1] < ref.time_to_advance(0.0) + 4.0 - 1.0 - 1e-3
+
+
+def test_a_governed_run_cut_short_by_t_end_says_when_the_unslowed_path_ends(limited_run):
+    # t_end = 4 s of a path that takes ~21 s even unslowed: the summary's nominal arrival
+    # is the unslowed traverse (not t_end), and the warning blames t_end, not the governor.
+    summary, setup = limited_run.summary, limited_run.setup
+    scenario = setup.scenario
+    unslowed = scenario.traverse_duration(path_length(scenario, setup.path))
+    assert scenario.run_duration() == 4.0 and unslowed > 20.0
+    assert not summary["governor"]["arrived"]
+    assert summary["governor"]["nominal_arrival_time"] == pytest.approx(unslowed, rel=1e-12)
+    cut = [w for w in summary["warnings"] if "not reached within t_end = 4 s" in w]
+    assert len(cut) == 1
+    assert f"even unslowed the path ends at {unslowed:.4g} s" in cut[0]
+    assert "governor slowed" not in cut[0]
 
 
 @pytest.mark.slow

@@ -135,3 +135,35 @@ def test_snapshot(tmp_path: Path, synthetic_run: SyntheticRun) -> None:
     with Image.open(out) as im:
         assert im.format == "PNG" and im.size[0] > 600
     assert out.stat().st_size > 50_000
+
+
+@pytest.mark.parametrize(("frame", "names"), [("frenet", "TNB"), ("bishop", ("T", "N₁", "N₂"))])
+def test_snapshot_and_animation_legends_name_the_frame_that_was_drawn(
+    tmp_path: Path, synthetic_run: SyntheticRun, monkeypatch: pytest.MonkeyPatch, frame, names
+) -> None:
+    # A Bishop run's legend must not call its axes N and B (docs/method.md: S = [T N1 N2]).
+    import pathfollow.viz.robot_drawing as rd
+
+    legends: list[list[str]] = []
+    real_save = rd.save_figure
+
+    def capture(fig, path, **kwargs):
+        legends.append([t.get_text() for t in fig.axes[0].get_legend().get_texts()])
+        return real_save(fig, path, **kwargs)
+
+    monkeypatch.setattr(rd, "save_figure", capture)
+    an.write_snapshot(synthetic_run.traj, tmp_path / "s.png", frame=frame)
+    assert legends[0][-3:] == list(names)
+
+    from matplotlib.axes import Axes
+
+    seen: list[list[str]] = []
+    real_axes_legend = Axes.legend
+
+    def axes_legend(self, *args, **kwargs):
+        seen.append([h.get_label() for h in kwargs.get("handles", [])])
+        return real_axes_legend(self, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "legend", axes_legend)
+    an.write_animation(synthetic_run.traj, tmp_path / "a.gif", fps=2, duration_s=1.0, frame=frame)
+    assert seen and seen[0][-3:] == list(names)

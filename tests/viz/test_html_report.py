@@ -262,3 +262,22 @@ def test_the_sweep_report_loads_and_a_click_shows_the_variant(sweep_folder, tmp_
         browser.screenshot(shots / "sweep-report-click.png")
     assert "0000000000000002" in detail and "completed" in detail
     assert "failed" in failed and "No trajectory saved" in failed
+
+
+@pytest.mark.parametrize(
+    ("governor", "says"),
+    [
+        (
+            {"arrived": True, "arrival_time": 21.39, "nominal_arrival_time": 21.0},
+            "arrived at 21.39 s",
+        ),
+        ({"arrived": False, "arrival_time": None, "nominal_arrival_time": 13.0}, "did not arrive"),
+    ],
+)
+def test_the_summary_table_says_whether_a_governed_run_arrived(governor, says) -> None:
+    from pathfollow.viz.html_report.run_page import _summary_table
+
+    gov = {"min_speed_factor": 0.5, "time_of_min_speed_factor": 2.0, **governor}
+    table = _summary_table({"status": "completed", "governor": gov}, ["tau_R"], ["N m"])
+    assert f"{says} (nominal {governor['nominal_arrival_time']:g} s)" in table
+    assert "arrival – s" not in table and "arrival None" not in table

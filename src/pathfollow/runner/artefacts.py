@@ -121,5 +121,6 @@ def _animation(result: RunResult, target: Path) -> list[Path]:
         model=ctx["model"],
         path_xyz=ctx["path_xyz"],
         scenario_name=ctx["scenario_name"],
+        frame=result.setup.scenario.path.frame,
     )
     return [target]

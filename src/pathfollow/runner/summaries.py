@@ -14,7 +14,7 @@ import numpy as np
 from pathfollow import __version__
 from pathfollow.errors import NumericalError
 from pathfollow.robot import MobileManipulator
-from pathfollow.runner.assembly import Setup, check_sample_time
+from pathfollow.runner.assembly import GOVERNED_HORIZON, Setup, check_sample_time
 from pathfollow.runner.checks import path_length
 from pathfollow.sim.metrics import actuator_metrics, governor_metrics, run_metrics
 from pathfollow.sim.options import DigitalOptions, SimulationOptions
@@ -85,7 +85,7 @@ def run_summary(
             "recover": float(governor.recover),
             "brake": float(governor.brake),
             **governor_metrics(
-                full, sc.run_duration(path_length(sc, setup.path)), setup.path.domain[1]
+                full, sc.traverse_duration(path_length(sc, setup.path)), setup.path.domain[1]
             ),
         }
     if setup.profile is not None:
@@ -98,9 +98,16 @@ def run_summary(
         if beyond is not None:
             summary["warnings"].append(beyond)
     if governor is not None and not summary["governor"]["arrived"] and summary["completed"]:
+        nominal = summary["governor"]["nominal_arrival_time"]
+        why = (
+            f"even unslowed the path ends at {nominal:.4g} s"
+            if nominal > opts.t_end
+            else "the governor slowed the path more than that"
+        )
         summary["warnings"].append(
-            f"the end of the path was not reached within t_end = {opts.t_end:g} s: the "
-            "governor slowed the path more than that; set simulation.t_end longer"
+            f"the end of the path was not reached within t_end = {opts.t_end:g} s: {why}; "
+            "set simulation.t_end longer (or leave it out: a governed run then lasts until "
+            f"the path ends, at most {GOVERNED_HORIZON:g} times the unslowed time)"
         )
     return summary
 

@@ -37,7 +37,14 @@ from pathfollow.viz.robot_drawing import (
     skeleton_style,
     write_snapshot,
 )
-from pathfollow.viz.style import FRAME_COLORS, label_3d, load_trajectory, run_title, set_3d_box
+from pathfollow.viz.style import (
+    FRAME_COLORS,
+    frame_axis_names,
+    label_3d,
+    load_trajectory,
+    run_title,
+    set_3d_box,
+)
 
 if TYPE_CHECKING:
     from pathfollow.robot.description import MobileManipulator
@@ -120,6 +127,7 @@ def write_animation(
     fps: int = 20,
     duration_s: float = 12.0,
     scenario_name: str = "",
+    frame: str = "frenet",
     figsize: tuple[float, float] = (6.4, 4.6),
     dpi: float = 96,
     elev: float = 28.0,
@@ -149,6 +157,9 @@ def write_animation(
         Playing time of the GIF.
     scenario_name : str
         Shown in the title.
+    frame : str
+        The moving frame drawn with the robot (``"frenet"`` or ``"bishop"``), for the
+        legend's names of its axes.
     figsize, dpi
         Frame size (inches) and resolution; the defaults give 614 x 441 pixels.
     elev, azim : float
@@ -212,7 +223,7 @@ def write_animation(
             Line2D([], [], color="tab:red", ls="--", lw=1.1, label="end effector"),
             *(
                 Line2D([], [], color=c, lw=1.8, label=n)
-                for c, n in zip(FRAME_COLORS, "TNB", strict=True)
+                for c, n in zip(FRAME_COLORS, frame_axis_names(frame), strict=True)
             ),
         ],
         loc="upper left",

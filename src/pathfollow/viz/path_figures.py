@@ -32,6 +32,7 @@ from pathfollow.viz.style import (
     KNOT_LINE_STYLE,
     PATH_COLOR,
     POLYGON_STYLE,
+    frame_axis_names,
     new_figure,
     save_figure,
 )
@@ -286,7 +287,7 @@ def frames_figure(
     arc = ArcLength(path)
     s_st = np.linspace(0.0, arc.length, stations)
     idx = np.unique(np.clip(np.searchsorted(u, arc.inverse(s_st)), 0, u.size - 1))
-    names = ("T", "N₁", "N₂") if kind == "bishop" else ("T", "N", "B")
+    names = frame_axis_names(kind)
     dim = path.dim
     r = path.evaluate(np.linspace(*path.domain, 1500), embed=True)
     fig, ax = _new_axes(dim, r)

@@ -23,7 +23,14 @@ from pathfollow.viz.figure_common import (
     marker_handles,
     show_sparse_samples,
 )
-from pathfollow.viz.style import FRAME_COLORS, label_3d, load_trajectory, run_title, set_3d_box
+from pathfollow.viz.style import (
+    FRAME_COLORS,
+    frame_axis_names,
+    label_3d,
+    load_trajectory,
+    run_title,
+    set_3d_box,
+)
 
 __all__ = ["plot_curvature_torsion", "plot_frames", "plot_path_3d"]
 
@@ -124,7 +131,8 @@ def plot_frames(
     stations: int = 25,
     scenario_name: str = "",
 ) -> Figure:
-    """The moving frame (T, N, B) drawn at stations along the path (Fig. 5b/10b).
+    """The moving frame (T, N, B; Bishop: T, N₁, N₂) drawn at stations along the path
+    (Fig. 5b/10b).
 
     Parameters
     ----------
@@ -158,7 +166,7 @@ def plot_frames(
     fig = Figure(figsize=(9.0, 6.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     ax.plot(*path.T, color="0.55", lw=1.2)
-    names = ("T", "N", "B") if frame.lower() != "bishop" else ("T", "$M_1$", "$M_2$")
+    names = frame_axis_names(frame)
     for j, color in enumerate(FRAME_COLORS):
         vec = S[idx, :, j]
         ax.quiver(

@@ -36,6 +36,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from pathfollow.viz.style import (
     DPI,
     FRAME_COLORS,
+    frame_axis_names,
     label_3d,
     load_trajectory,
     run_title,
@@ -427,6 +428,7 @@ def write_snapshot(
     path_xyz: np.ndarray | None = None,
     times: Sequence[float] | None = None,
     scenario_name: str = "",
+    frame: str = "frenet",
     dpi: float = DPI,
     elev: float = 30.0,
     azim: float = -58.0,
@@ -447,6 +449,9 @@ def write_snapshot(
         Instants to draw (clipped to the run); five evenly spaced ones by default.
     scenario_name : str
         Shown in the title.
+    frame : str
+        The moving frame drawn at each instant (``"frenet"`` or ``"bishop"``), for the
+        legend's names of its axes.
     dpi : float
         Resolution.
     elev, azim : float
@@ -505,7 +510,7 @@ def write_snapshot(
         *ax.get_lines()[:3],
         *(
             Line2D([], [], color=c, lw=1.8, label=n)
-            for c, n in zip(FRAME_COLORS, "TNB", strict=True)
+            for c, n in zip(FRAME_COLORS, frame_axis_names(frame), strict=True)
         ),
     ]
     ax.legend(handles=handles, loc="upper left", fontsize=8)

@@ -209,6 +209,7 @@ def write_run_figures(
                 model=m,
                 path_xyz=xyz,
                 scenario_name=scenario_name,
+                frame=frame,
                 dpi=dpi,
             )
         )

@@ -21,6 +21,14 @@ from pathfollow.sim.io import atomic_path
 DPI = 130
 #: T, N, B arrows (the Frenet frame's usual colours; Bishop: T, N1, N2).
 FRAME_COLORS: tuple[str, str, str] = ("tab:red", "tab:green", "tab:blue")
+
+
+def frame_axis_names(frame: str) -> tuple[str, str, str]:
+    """The names of the moving frame's columns ``S = [T . .]`` in legends: ``T, N, B`` for
+    a Frenet frame, ``T, N₁, N₂`` for a Bishop frame (docs/method.md's symbols)."""
+    return ("T", "N₁", "N₂") if frame.lower() == "bishop" else ("T", "N", "B")
+
+
 #: B-splines of degree 2, 3, 4, 5 as in the paper's Fig. 3.
 DEGREE_COLORS: dict[int, str] = {2: "blue", 3: "red", 4: "magenta", 5: "cyan"}
 PATH_COLOR = "tab:blue"

@@ -57,12 +57,16 @@ def _summary_table(summary: Mapping[str, Any], names: Sequence[str], units: Sequ
         )
     gov = summary.get("governor")
     if isinstance(gov, dict):
+        arrival = (
+            f"arrived at {_fmt(gov.get('arrival_time'))} s"
+            if gov.get("arrived", gov.get("arrival_time") is not None)
+            else "did not arrive"
+        )
         rows.append(
             (
                 "speed governor",
                 f"slowest {_fmt(gov.get('min_speed_factor'))} at t = "
-                f"{_fmt(gov.get('time_of_min_speed_factor'))} s; arrival "
-                f"{_fmt(gov.get('arrival_time'))} s "
+                f"{_fmt(gov.get('time_of_min_speed_factor'))} s; {arrival} "
                 f"(nominal {_fmt(gov.get('nominal_arrival_time'))} s)",
             )
         )
