@@ -26,12 +26,15 @@ PATHFOLLOW = [sys.executable, "-c", "from pathfollow.cli import main; main()"]
 domain = str(150 + os.getpid() % 50)  # a domain of its own: other pairs do not meet it
 out = Path(tempfile.mkdtemp(prefix="ros-pair-"))
 common = ["paper-k4-mujoco", "--domain-id", domain, "--duration", "3"]
-robot = subprocess.Popen([*PATHFOLLOW, "sim-robot", *common, "--out", str(out / "robot")],
-                         stderr=subprocess.PIPE, text=True)  # fmt: skip
+# The robot's log goes to a file: a pipe read only at the end could fill and stall it.
+with (out / "robot.log").open("w") as log:
+    robot = subprocess.Popen([*PATHFOLLOW, "sim-robot", *common, "--out", str(out / "robot")],
+                             stderr=log, text=True)  # fmt: skip
 node = subprocess.Popen([*PATHFOLLOW, "serve", *common, "--out", str(out / "node")],
                         stderr=subprocess.PIPE, text=True)  # fmt: skip
 _, node_log = node.communicate(timeout=300)
-_, robot_log = robot.communicate(timeout=60)
+robot.wait(timeout=60)
+robot_log = (out / "robot.log").read_text()
 print(node_log.strip())
 print("\n".join(line for line in robot_log.splitlines() if "sim-robot: " in line))
 assert node.returncode == 0 and robot.returncode == 0

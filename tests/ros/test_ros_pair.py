@@ -18,7 +18,7 @@ import pytest
 pytest.importorskip("cyclonedds")
 pytest.importorskip("mujoco")
 
-from _ddshelp import domain_id, entry_point, popen
+from _ddshelp import domain_id, entry_point, output, popen
 
 from pathfollow.ros.dds import participant
 from pathfollow.ros.messages import ControllerStatus, Float64MultiArray
@@ -37,7 +37,16 @@ def _wait(pred, timeout: float, what: str, procs=()):
             return got
         for p in procs:
             if p.poll() is not None:
-                pytest.fail(f"a process ended early ({p.returncode}): {p.stderr.read()[-3000:]}")
+                # Both ends' output: a silent robot is found in its own log, not the node's;
+                # one still running is asked where it is (faulthandler, on SIGABRT).
+                for q in procs:
+                    if q.poll() is None:
+                        q.send_signal(signal.SIGABRT)
+                        q.wait(timeout=10)
+                logs = "\n".join(
+                    f"--- {q.args[1:3]} ({q.poll()}):\n{output(q)[-6000:]}" for q in procs
+                )
+                pytest.fail(f"a process ended early ({p.returncode}):\n{logs}")
         time.sleep(0.005)
     pytest.fail(f"timed out waiting for {what}")
 
@@ -60,7 +69,8 @@ def test_ros_pair_follows_the_path_then_the_watchdog_fires_and_sigint_exits_0(tm
             "60",
             "--out",
             str(tmp_path / "sim"),
-        ]
+        ],
+        tmp_path,
     )
     srv = popen(
         [
@@ -75,7 +85,8 @@ def test_ros_pair_follows_the_path_then_the_watchdog_fires_and_sigint_exits_0(tm
             "30",
             "--out",
             str(tmp_path / "srv"),
-        ]
+        ],
+        tmp_path,
     )
     seen: list[ControllerStatus] = []
     last_cmd: list[Float64MultiArray] = []
@@ -108,12 +119,13 @@ def test_ros_pair_follows_the_path_then_the_watchdog_fires_and_sigint_exits_0(tm
         # While the state is stale, the node sends the safe command (zero efforts).
         assert last_cmd and list(last_cmd[-1].data) == [0.0] * 5
         srv.send_signal(signal.SIGINT)
-        _, err = srv.communicate(timeout=60)
+        srv.wait(timeout=60)
+        err = output(srv)
     finally:
         for p in (sim, srv):
             if p.poll() is None:
                 p.kill()
-                p.communicate()
+                p.wait()
     assert srv.returncode == 0, err[-3000:]
     assert "serve: stopped by SIGINT: sent the safe command" in err
     assert "deadline misses" in err and "jitter" in err and "latency" in err
@@ -121,6 +133,10 @@ def test_ros_pair_follows_the_path_then_the_watchdog_fires_and_sigint_exits_0(tm
     assert summary["stopped_by"] == "signal"
     assert summary["commands"] >= RUN_SAMPLES
     assert summary["command_joints"] == ["wheel_right", "wheel_left", "q1", "q2", "q3"]
+    # The robot, held until the first command, stamps its states as time goes by: the node
+    # never saw a state that did not advance its clock (and said no warning about one).
+    assert summary["stale_stamps"] == 0, summary
+    assert "not after the previous one" not in err
     # The path error after the 5 s approach, over what the node saw.
     assert summary["path_error_after_approach_m"] <= 0.01, summary
     # The watchdog after the kill: fired within 10 ms of its bound.
@@ -148,13 +164,16 @@ def test_ros_serve_sends_no_command_without_a_state(tmp_path):
     did = str(domain_id())
     part = participant(int(did))
     commands = part.reader("/effort_controller/commands", Float64MultiArray, "command")
-    srv = popen([*entry_point(), "serve", "paper-k4-mujoco", "--domain-id", did, "--wait", "3"])
+    srv = popen(
+        [*entry_point(), "serve", "paper-k4-mujoco", "--domain-id", did, "--wait", "3"], tmp_path
+    )
     try:
-        _, err = srv.communicate(timeout=START_TIMEOUT_S)
+        srv.wait(timeout=START_TIMEOUT_S)
+        err = output(srv)
     finally:
         if srv.poll() is None:
             srv.kill()
-            srv.communicate()
+            srv.wait()
     assert srv.returncode == 1, err[-3000:]
     lines = [ln for ln in err.splitlines() if ln.startswith("run failed:")]
     assert lines == [

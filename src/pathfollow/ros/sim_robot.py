@@ -13,8 +13,10 @@ machine), the simulation pauses instead of jumping (counted as a *stall*): its t
 runs slower than the wall clock, by the reported real-time factor.
 
 Until the first command the robot is held where it starts (as a robot's brakes hold
-it): the plant does not move, and its state is published all the same. The run lasts
-``duration`` seconds of plant time from the first command, or until SIGINT/SIGTERM.
+it): the plant does not move, and its state is published all the same, stamped as time
+goes by (a robot's clock does not stop while it waits, and a controller refuses a state
+whose stamp does not advance). The run lasts ``duration`` seconds of plant time from the
+first command, or until SIGINT/SIGTERM; ``trajectory.npz``'s ``t`` counts from it.
 The plant is the scenario's reduced model (:class:`~pathfollow.ros.model_plant.SampledModelPlant`)
 or, for a scenario with ``[plant] kind = "mujoco"``, MuJoCo.
 """
@@ -171,7 +173,7 @@ def sim_robot(
     names = jmap.state_names
     wheel_angle = np.zeros(2)
     tau = np.zeros(n_z)
-    started: float | None = None
+    started: int | None = None
     # Samples at 0, Ts, ..., duration: the last is the node's last (it ends at its t_end).
     n_max = round(duration / ts) + 1
     rows: list[tuple[float, ...]] = []
@@ -239,13 +241,13 @@ def sim_robot(
             if started is not None:
                 plant.step(tau, ts)
                 wheel_angle += ts * z[:2]
-                rows.append((t_stamp - wall_zero, *q, *z, *tau, now, published, applied, fresh))
+                rows.append(((k - started) * ts, *q, *z, *tau, now, published, applied, fresh))
                 if k - started + 1 >= n_max:
                     break
-                k += 1
             elif now - tick_zero > opts.wait_first:
                 why = "no-command"
                 break
+            k += 1
             tick += ts
     arr = np.array(rows, dtype=float).reshape(-1, 1 + n_q + 2 * n_z + 4)
     timing = timing_stats(arr[:, -4], ts)
