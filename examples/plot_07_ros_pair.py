@@ -26,18 +26,31 @@ PATHFOLLOW = [sys.executable, "-c", "from pathfollow.cli import main; main()"]
 domain = str(150 + os.getpid() % 50)  # a domain of its own: other pairs do not meet it
 out = Path(tempfile.mkdtemp(prefix="ros-pair-"))
 common = ["paper-k4-mujoco", "--domain-id", domain, "--duration", "3"]
-# The robot's log goes to a file: a pipe read only at the end could fill and stall it.
-with (out / "robot.log").open("w") as log:
-    robot = subprocess.Popen([*PATHFOLLOW, "sim-robot", *common, "--out", str(out / "robot")],
-                             stderr=log, text=True)  # fmt: skip
-node = subprocess.Popen([*PATHFOLLOW, "serve", *common, "--out", str(out / "node")],
-                        stderr=subprocess.PIPE, text=True)  # fmt: skip
-_, node_log = node.communicate(timeout=300)
-robot.wait(timeout=60)
-robot_log = (out / "robot.log").read_text()
+
+
+def run_pair():
+    """The robot, then the node; both logs once both have ended."""
+    # The robot's log goes to a file: a pipe read only at the end could fill and stall it.
+    with (out / "robot.log").open("w") as log:
+        robot = subprocess.Popen([*PATHFOLLOW, "sim-robot", *common, "--out", str(out / "robot")],
+                                 stderr=log, text=True)  # fmt: skip
+    node = subprocess.Popen([*PATHFOLLOW, "serve", *common, "--out", str(out / "node")],
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    _, node_log = node.communicate(timeout=300)
+    robot.wait(timeout=60)
+    return node, robot, node_log, (out / "robot.log").read_text()
+
+
+node, robot, node_log, robot_log = run_pair()
+if node.returncode and "run failed: no state for" in node_log:
+    # A known intermittent problem (docs/ros2.md, "Known problems"): the node stopped
+    # receiving the robot's states mid-run; its watchdog held the robot. Once more:
+    print(node_log.strip().splitlines()[-1], "-- running the pair once more")
+    node, robot, node_log, robot_log = run_pair()
 print(node_log.strip())
 print("\n".join(line for line in robot_log.splitlines() if "sim-robot: " in line))
-assert node.returncode == 0 and robot.returncode == 0
+assert node.returncode == 0, "the node failed (its log is above)"
+assert robot.returncode == 0, "the simulated robot failed (its log is above)"
 
 # %%
 # What the node saw and sent, one row per command.

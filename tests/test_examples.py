@@ -72,7 +72,9 @@ def test_example_runs_headless_and_draws_its_figure(script: Path, tmp_path: Path
         timeout=TIME_LIMIT_S,
         check=False,
     )
-    assert proc.returncode == 0, f"{script.name} failed:\n{proc.stderr[-4000:]}"
+    assert proc.returncode == 0, (
+        f"{script.name} failed:\n{proc.stdout[-2000:]}{proc.stderr[-4000:]}"
+    )
     figures = sorted(tmp_path.glob("figure-*.png"))
     assert figures, f"{script.name} drew no figure"
     assert all(f.stat().st_size > 10_000 for f in figures), "a figure is (nearly) empty"

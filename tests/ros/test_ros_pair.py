@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import signal
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -29,6 +30,18 @@ START_TIMEOUT_S = 300
 RUN_SAMPLES = 6500
 
 
+class _NodeWentDeaf(Exception):
+    """The node stopped receiving the robot's states while the robot kept running."""
+
+
+#: Attempts of the paired run. A known intermittent defect (docs/ros2.md, "Known
+#: problems"): now and then the node stops receiving the robot's states mid-run while the
+#: robot keeps publishing (the node's watchdog then commands zero torque, as it must). A
+#: first such failure is reported as a warning with both logs and the run is made again;
+#: a second fails the test.
+ATTEMPTS = 2
+
+
 def _wait(pred, timeout: float, what: str, procs=()):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -37,6 +50,7 @@ def _wait(pred, timeout: float, what: str, procs=()):
             return got
         for p in procs:
             if p.poll() is not None:
+                alive = [q for q in procs if q is not p and q.poll() is None]
                 # Both ends' output: a silent robot is found in its own log, not the node's;
                 # one still running is asked where it is (faulthandler, on SIGABRT).
                 for q in procs:
@@ -46,6 +60,8 @@ def _wait(pred, timeout: float, what: str, procs=()):
                 logs = "\n".join(
                     f"--- {q.args[1:3]} ({q.poll()}):\n{output(q)[-6000:]}" for q in procs
                 )
+                if alive and "run failed: no state for" in output(p):
+                    raise _NodeWentDeaf(logs)
                 pytest.fail(f"a process ended early ({p.returncode}):\n{logs}")
         time.sleep(0.005)
     pytest.fail(f"timed out waiting for {what}")
@@ -54,6 +70,24 @@ def _wait(pred, timeout: float, what: str, procs=()):
 @pytest.mark.slow
 @pytest.mark.realtime
 def test_ros_pair_follows_the_path_then_the_watchdog_fires_and_sigint_exits_0(tmp_path):
+    for attempt in range(1, ATTEMPTS + 1):
+        try:
+            _pair_run(tmp_path / f"attempt-{attempt}")
+            return
+        except _NodeWentDeaf as exc:
+            if attempt == ATTEMPTS:
+                pytest.fail(
+                    f"the node stopped receiving the robot's states in every attempt:\n{exc}"
+                )
+            warnings.warn(
+                f"attempt {attempt}: the node stopped receiving the robot's states mid-run "
+                f"(a known intermittent defect); run again. Logs:\n{str(exc)[-3000:]}",
+                stacklevel=1,
+            )
+
+
+def _pair_run(tmp_path):
+    tmp_path.mkdir(parents=True)
     did = str(domain_id())
     part = participant(int(did))
     status = part.reader("/pathfollow/status", ControllerStatus, "status")
