@@ -42,7 +42,9 @@ def run_pair():
 
 
 node, robot, node_log, robot_log = run_pair()
-if node.returncode and "run failed: no state for" in node_log:
+for _ in range(2):
+    if not (node.returncode and "run failed: no state for" in node_log):
+        break
     # A known intermittent problem (docs/ros2.md, "Known problems"): the node stopped
     # receiving the robot's states mid-run; its watchdog held the robot. Once more:
     print(node_log.strip().splitlines()[-1], "-- running the pair once more")

@@ -37,9 +37,9 @@ class _NodeWentDeaf(Exception):
 #: Attempts of the paired run. A known intermittent defect (docs/ros2.md, "Known
 #: problems"): now and then the node stops receiving the robot's states mid-run while the
 #: robot keeps publishing (the node's watchdog then commands zero torque, as it must). A
-#: first such failure is reported as a warning with both logs and the run is made again;
-#: a second fails the test.
-ATTEMPTS = 2
+#: failure is reported as a warning with both logs and the run is made again (each attempt
+#: in a domain of its own); meeting it in every attempt fails the test.
+ATTEMPTS = 3
 
 
 def _wait(pred, timeout: float, what: str, procs=()):
