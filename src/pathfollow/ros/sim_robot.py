@@ -272,11 +272,10 @@ def sim_robot(
     )
     if out is not None:
         out = Path(out)
-        t = arr[:, 0]
         write_npz_atomic(
             out / "trajectory.npz",
             {
-                "t": t - (t[0] if t.size else 0.0),
+                "t": arr[:, 0],  # plant time from the first command: 0 at the first row
                 "q": arr[:, 1 : 1 + n_q],
                 "z": arr[:, 1 + n_q : 1 + n_q + n_z],
                 "controls": arr[:, 1 + n_q + n_z : 1 + n_q + 2 * n_z],
