@@ -38,7 +38,9 @@ _COMPILE_EVENTS = {
     "/jax/core/compile/backend_compile_duration": "xla",
 }
 _compile_now: dict[str, float] = {}
+_compile_programs_now: dict[str, list[float]] = {}
 _compile_totals: dict[str, float] = {}
+_compile_by_program: dict[str, list[float]] = {}
 _compile_by_test: dict[str, float] = {}
 _test_seconds: list[float] = []
 
@@ -47,6 +49,11 @@ def _on_compile_event(event: str, duration: float, **kwargs) -> None:
     key = _COMPILE_EVENTS.get(event)
     if key is not None:
         _compile_now[key] = _compile_now.get(key, 0.0) + duration
+    if key == "xla":
+        # [seconds, count] of XLA's work per program name (jit(_segment_impl), ...).
+        entry = _compile_programs_now.setdefault(str(kwargs.get("fun_name", "?")), [0.0, 0])
+        entry[0] += duration
+        entry[1] += 1
 
 
 def pytest_configure(config):
@@ -57,12 +64,15 @@ def pytest_configure(config):
 
 def pytest_runtest_setup(item):
     _compile_now.clear()
+    _compile_programs_now.clear()
 
 
 def pytest_runtest_teardown(item, nextitem):
     # Setup and call both count: module fixtures compile in setup.
     item.user_properties.append(("compile_s", dict(_compile_now)))
+    item.user_properties.append(("compile_programs", dict(_compile_programs_now)))
     _compile_now.clear()
+    _compile_programs_now.clear()
 
 
 def pytest_runtest_logreport(report):
@@ -73,6 +83,11 @@ def pytest_runtest_logreport(report):
                 for key, seconds in value.items():
                     _compile_totals[key] = _compile_totals.get(key, 0.0) + seconds
                 _compile_by_test[report.nodeid] = sum(value.values())
+            if name == "compile_programs":
+                for program, (seconds, count) in value.items():
+                    entry = _compile_by_program.setdefault(program, [0.0, 0])
+                    entry[0] += seconds
+                    entry[1] += count
     _test_seconds.append(report.duration)
 
 
@@ -89,3 +104,7 @@ def pytest_terminal_summary(terminalreporter):
     top = sorted(_compile_by_test.items(), key=lambda kv: -kv[1])[:10]
     for nodeid, seconds in top:
         terminalreporter.write_line(f"{seconds:7.1f} s  {nodeid}")
+    terminalreporter.write_line("XLA's seconds by program (compilations):")
+    programs = sorted(_compile_by_program.items(), key=lambda kv: -kv[1][0])[:12]
+    for program, (seconds, count) in programs:
+        terminalreporter.write_line(f"{seconds:7.1f} s  {count:4d}  {program}")

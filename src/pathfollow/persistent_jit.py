@@ -161,7 +161,10 @@ def _load_or_export(
     # Named after the function, as filter_jit's program was: XLA's cache entries and
     # compile logs then say what they hold (jit__segment_impl-..., not jit_call-...).
     call.__name__ = call.__qualname__ = fn.__name__
-    return jax.jit(call)
+    # Inputs placed on one device whatever they come as: without it, a call with fresh
+    # (uncommitted) arrays and the next with the previous call's (committed) outputs are
+    # two programs to XLA, and a loop of chunks compiled its chunk twice.
+    return jax.jit(call, in_shardings=jax.sharding.SingleDeviceSharding(jax.devices()[0]))
 
 
 def persistent_jit(fn: Callable) -> Callable:

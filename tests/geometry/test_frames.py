@@ -6,10 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _paths import paper_path
+from _paths import PAPER_POINTS, paper_path
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from _compiles import CompileCounter
 from pathfollow.geometry.bspline import BSplinePath
 from pathfollow.geometry.frames import (
     frenet_frame,
@@ -116,3 +117,22 @@ def test_frame_equation_by_central_differences(degree):
     model = at["speed"][:, None, None] * np.einsum("nij,njk->nik", at["S"], at["W"])
     err = np.abs(fd - model).max()
     assert err < 1e-7, err
+
+
+def test_frames_of_other_counts_and_paths_of_one_structure_share_a_compilation():
+    """The framed path is an argument (not a closure) and the values are padded: another
+    count, or another path with as many control points, runs the same program, with the
+    frames of each value as if evaluated alone."""
+    one = make_framed_path(paper_path(4), "frenet")
+    shifted = np.add(PAPER_POINTS, [0.3, -0.2, 0.1])
+    other = make_framed_path(BSplinePath.from_control_points(shifted, 4, (0.0, 20.0)), "frenet")
+    first = sample_frames(one, np.linspace(0, 20, 100))
+    counter = CompileCounter()
+    again = sample_frames(one, np.linspace(0, 20, 120))
+    moved = sample_frames(other, np.linspace(0, 20, 100))
+    assert counter.count == 0
+    np.testing.assert_array_equal(again["r"][0], first["r"][0])
+    np.testing.assert_array_equal(again["S"][-1], first["S"][-1])
+    single = sample_frames(one, np.array([20.0]))
+    np.testing.assert_allclose(single["S"][0], first["S"][-1], atol=1e-15)
+    assert not np.allclose(moved["r"], first["r"])

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from _compiles import CompileCounter
 from pathfollow import persistent_jit as pj
 from pathfollow.sim import continuous
 
@@ -141,3 +142,21 @@ def test_the_program_log_names_each_program_and_who_asked(store, tmp_path, monke
     assert all("test_the_program_log_names_each_program" in ln[2] for ln in lines)
     texts = [(Path(f"{log}.keys") / key).read_text() for _, key, _ in lines]
     assert "float:0.5" in texts[0] and "float:0.25" in texts[1]
+
+
+def step(x: jax.Array, k: jax.Array):
+    return x * 0.5 + 1.0, k + 1
+
+
+def test_a_chain_of_calls_fed_its_own_outputs_compiles_once(store):
+    """A loop of chunks passes each call's (committed) outputs to the next call, where the
+    first call had fresh (uncommitted) arrays: one program, not one for each kind."""
+    counter = CompileCounter()
+    stored = pj.persistent_jit(step)
+    x, k = stored(jnp.linspace(0.0, 1.0, 5), jnp.asarray(0, dtype=jnp.int64))
+    after_first = counter.count
+    for _ in range(3):
+        x, k = stored(x, k)
+    stored(np.ones(5), np.asarray(0, dtype=np.int64))
+    assert after_first >= 1 and counter.count == after_first
+    np.testing.assert_array_equal(np.asarray(k), 4)

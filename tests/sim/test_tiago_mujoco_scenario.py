@@ -18,6 +18,7 @@ from pathfollow.robot.builtin_urdf import example_robot_data
 from pathfollow.robot.urdf_tree import read_urdf
 from pathfollow.runner import PLANT_COMPARISON_FIGURE, check_sample_time, prepare, run_scenario
 from pathfollow.scenario import load_scenario, scenario_from_mapping
+from pathfollow.viz.plant_comparison import plant_comparison_figure
 
 NAME = "tiago-paper-path-mujoco"
 
@@ -81,7 +82,9 @@ def test_a_short_tiago_mujoco_run_stands_rolls_and_stays_within_its_limits(tmp_p
     input saturates, every demand within the governor's margin), both wheels stay on
     the floor without spinning, and the reduced-model twin runs beside it."""
     sc = _variant(simulation={"t_end": 1.5})
-    run = run_scenario(sc, tmp_path / "tiago", animation=False)
+    # The run figures of a MuJoCo run are tests/sim/test_mujoco_scenario.py's; here the
+    # comparison with the twin is drawn alone (below).
+    run = run_scenario(sc, tmp_path / "tiago", figures=False, animation=False)
     summary = json.loads((run.out / "summary.json").read_text())
     assert summary["completed"], summary.get("failure")
     plant = summary["plant"]
@@ -99,4 +102,12 @@ def test_a_short_tiago_mujoco_run_stands_rolls_and_stays_within_its_limits(tmp_p
     assert summary["max_path_error"] < 1e-3
     records = np.load(run.out / "plant_contacts.npz")
     assert records["t"].size >= 3000 and records["normal_force"].shape[1] == 2
-    assert (run.out / "figures" / PLANT_COMPARISON_FIGURE).is_file()
+    result = run.result
+    figure = plant_comparison_figure(
+        result.twin.trajectory,
+        result.trajectory,
+        result.setup.plant.records(),
+        tmp_path / PLANT_COMPARISON_FIGURE,
+        model=result.setup.controller.model,
+    )
+    assert figure.stat().st_size > 10_000

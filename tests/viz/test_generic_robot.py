@@ -15,6 +15,7 @@ import pytest
 from fake_robots import BareChainRobot, ChainRobot, trajectory
 from PIL import Image
 
+from _compiles import CompileCounter
 from pathfollow.robot import unicycle_rpr
 from pathfollow.sim.io import csv_columns, write_trajectory_csv
 from pathfollow.viz.animation import write_animation
@@ -169,6 +170,19 @@ def test_the_drawer_follows_the_frames(chain: ChainRobot) -> None:
     points = drawer.points(q)
     assert np.all(points.min(axis=0) <= traj["p"].min(axis=0))
     assert points[:, 2].min() == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_drawer_compiles_once_for_any_number_of_poses(chain: ChainRobot) -> None:
+    """A figure's few poses and an animation's many go through one compiled program (rows
+    in blocks), each pose as if drawn alone."""
+    q = trajectory(chain, n=600)["q"]
+    drawer = RobotDrawer(chain)
+    alone = drawer.poses(q[-1:])
+    counter = CompileCounter()
+    many = drawer.poses(q)
+    assert counter.count == 0 and len(many) == 600
+    np.testing.assert_array_equal(many[-1].tip, alone[0].tip)
+    np.testing.assert_array_equal(many[-1].skeleton, alone[0].skeleton)
 
 
 def test_a_robot_without_shapes_is_its_skeleton() -> None:

@@ -153,6 +153,12 @@ def make_framed_path(
     return FramedPath(path.jax_data(), kind, extra)
 
 
+@eqx.filter_jit
+def _frames_at(framed: FramedPath, u: jax.Array, side: Side) -> tuple[jax.Array, FrameValue]:
+    """Position (N, 3) and frame of ``framed`` at each of ``u`` (N,), one compiled call."""
+    return jax.vmap(lambda v: (framed.position(v, side), framed.frame(v, side)))(u)
+
+
 def sample_frames(framed: FramedPath, u: np.ndarray, side: Side = "right") -> dict[str, np.ndarray]:
     """Evaluate position, frame, rates and speed at many parameter values (numpy out).
 
@@ -161,17 +167,18 @@ def sample_frames(framed: FramedPath, u: np.ndarray, side: Side = "right") -> di
     dict
         ``r (N,3)``, ``S (N,3,3)``, ``W (N,3,3)``, ``rates (N,2)``, ``speed (N,)``.
     """
-    u = jnp.asarray(np.asarray(u, dtype=float))
-
-    @jax.jit
-    def one(v: jax.Array) -> tuple[jax.Array, FrameValue]:
-        return framed.position(v, side), framed.frame(v, side)
-
-    r, fv = jax.vmap(one)(u)
+    u = np.asarray(u, dtype=float).reshape(-1)
+    # Padded to a power of two (at least 64): a path's frames at the few sample counts of
+    # a command or a test share compilations, and the framed path is an argument, not a
+    # closure, so another path of the same structure reuses the program.
+    rows = max(64, 1 << max(u.size - 1, 0).bit_length())
+    padded = np.concatenate([u, np.full(rows - u.size, u[-1] if u.size else 0.0)])
+    r, fv = _frames_at(framed, jnp.asarray(padded), side)
+    n = u.size
     return {
-        "r": np.asarray(r),
-        "S": np.asarray(fv.S),
-        "W": np.asarray(fv.W),
-        "rates": np.asarray(fv.rates),
-        "speed": np.asarray(fv.speed),
+        "r": np.asarray(r)[:n],
+        "S": np.asarray(fv.S)[:n],
+        "W": np.asarray(fv.W)[:n],
+        "rates": np.asarray(fv.rates)[:n],
+        "speed": np.asarray(fv.speed)[:n],
     }

@@ -29,7 +29,7 @@ from pathfollow.robot.description import (
     placement,
 )
 from pathfollow.robot.mechanism import ArmBody, MobileTree
-from pathfollow.small_linalg import mm, rot_z
+from pathfollow.small_linalg import mm, mv, rot_z
 
 #: ``-epsilon_ijk``: contracted with a vector ``a`` over ``k``, the matrix of ``a x .``.
 _CROSS = np.zeros((3, 3, 3))
@@ -37,16 +37,19 @@ for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
     _CROSS[_i, _j, _k], _CROSS[_j, _i, _k] = -1.0, 1.0
 
 
-def _rodrigues(axis: jax.Array, angle: jax.Array) -> jax.Array:
-    """Rotation by ``angle`` about the unit ``axis``, shape (3, 3).
+def _joint_rotations(axes: jax.Array, angles: jax.Array) -> jax.Array:
+    """Rotations by ``angles`` (n,) about the unit ``axes`` (n, 3), shape (n, 3, 3).
 
-    The cross-product matrix is one contraction with the Levi-Civita symbol rather than
-    nine scalars gathered into an array: the same entries, and a few operations instead of
-    some twenty in a graph that repeats it for every joint and every derivative (a
-    13-joint tree's compiled loop held thousands of them).
+    Rodrigues' formula for every joint at once: ``I + sin(a) K + (1 - cos(a)) K K``, the
+    cross-product matrices ``K`` one contraction with the Levi-Civita symbol. The whole
+    tree's joints are a handful of operations rather than a dozen per joint, in a graph that
+    repeats the kinematics for every derivative (a 13-joint tree's evaluator was a fifth
+    these rotations).
     """
-    k = jnp.einsum("ijk,k->ij", jnp.asarray(_CROSS, dtype=angle.dtype), axis.astype(angle.dtype))
-    return jnp.eye(3, dtype=angle.dtype) + jnp.sin(angle) * k + (1.0 - jnp.cos(angle)) * (k @ k)
+    cross = jnp.asarray(_CROSS, dtype=angles.dtype)
+    k = jnp.einsum("ijk,nk->nij", cross, axes.astype(angles.dtype))
+    s, c = jnp.sin(angles)[:, None, None], jnp.cos(angles)[:, None, None]
+    return jnp.eye(3, dtype=angles.dtype) + s * k + (1.0 - c) * (k @ k)
 
 
 class UrdfMobileManipulator(MobileManipulator):
@@ -121,19 +124,23 @@ class UrdfMobileManipulator(MobileManipulator):
         points = [None] * self.n_m
         rot[0] = rot_z(q[2])
         org[0] = jnp.stack([q[0], q[1], jnp.zeros_like(q[0])])
+        if self.n_m:
+            # Each joint's rotation and axis in its parent's frame, for all joints at once:
+            # one product per joint along the chain instead of two.
+            place_rot = self.placements[:, :3, :3]
+            local = mm(place_rot, _joint_rotations(self.axes, q[3:]))
+            axis_in_parent = mv(place_rot, self.axes.astype(q.dtype))
         for k in self.order:
             j = k - 1
             p = self.parents[j]
-            place = self.placements[j]
-            r_joint = mm(rot[p], place[:3, :3])
-            o_joint = org[p] + rot[p] @ place[:3, 3]
-            axis_world = r_joint @ self.axes[j]
+            o_joint = org[p] + rot[p] @ self.placements[j, :3, 3]
+            axis_world = rot[p] @ axis_in_parent[j]
             axes[j], points[j] = axis_world, o_joint
             if self.prismatic[j]:
-                rot[k] = r_joint
+                rot[k] = mm(rot[p], place_rot[j])
                 org[k] = o_joint + axis_world * q[3 + j]
             else:
-                rot[k] = mm(r_joint, _rodrigues(self.axes[j], q[3 + j]))
+                rot[k] = mm(rot[p], local[j])
                 org[k] = o_joint
         if self.n_m == 0:
             empty = jnp.zeros((0, 3), dtype=q.dtype)
@@ -166,18 +173,20 @@ class UrdfMobileManipulator(MobileManipulator):
         yaw_v = jnp.cross(jnp.broadcast_to(ez, (n_b, 3)), c - org[0])
         yaw_w = jnp.broadcast_to(ez, (n_b, 3))
         zero = jnp.zeros((n_b, 3), dtype=q.dtype)
-        jv = [ex, ey, yaw_v]
-        jw = [zero, zero, yaw_w]
-        mask = np.asarray(self.ancestors, dtype=float)  # (n_b, n_m)
-        for j in range(self.n_m):
-            m = jnp.asarray(mask[:, j])[:, None]
-            if self.prismatic[j]:
-                jv.append(m * w[j])
-                jw.append(zero)
-            else:
-                jv.append(m * jnp.cross(jnp.broadcast_to(w[j], (n_b, 3)), c - o[j]))
-                jw.append(m * w[j])
-        return rot, jnp.stack(jv, axis=-1), jnp.stack(jw, axis=-1)
+        platform_v = jnp.stack([ex, ey, yaw_v], axis=-1)
+        platform_w = jnp.stack([zero, zero, yaw_w], axis=-1)
+        if self.n_m == 0:
+            return rot, platform_v, platform_w
+        # Every joint's columns at once (bodies x joints), zero where the joint does not
+        # move the body: a few operations for the tree instead of some for every joint.
+        mask = np.asarray(self.ancestors, dtype=float)[:, :, None]  # (n_b, n_m, 1)
+        prismatic = np.asarray(self.prismatic, dtype=float)[None, :, None]
+        swing = jnp.cross(jnp.broadcast_to(w[None], (n_b, *w.shape)), c[:, None, :] - o[None])
+        arm_v = mask * (prismatic * w[None] + (1.0 - prismatic) * swing)
+        arm_w = mask * ((1.0 - prismatic) * w[None])
+        jv = jnp.concatenate([platform_v, jnp.swapaxes(arm_v, 1, 2)], axis=-1)
+        jw = jnp.concatenate([platform_w, jnp.swapaxes(arm_w, 1, 2)], axis=-1)
+        return rot, jv, jw
 
     def mass_matrix(self, q: jax.Array) -> jax.Array:
         """``Q(q) = sum_b m_b Jv_b^T Jv_b + Jw_b^T I_b^world Jw_b`` with geometric Jacobians.

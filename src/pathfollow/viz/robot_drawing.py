@@ -242,14 +242,16 @@ def _join(pieces: Sequence[np.ndarray]) -> np.ndarray:
 
 
 _EVALUATE: Any = None
+#: Rows per call of the compiled frames (a figure draws from a few to a few thousand).
+_BLOCK = 256
 
 
 def _evaluate(model: MobileManipulator, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``frame_transforms`` (n, n_f, 4, 4) and ``guidance_point`` (n, 3) of ``q`` (n, n_q).
 
     One compiled, vmapped function serves every model (equinox compiles it once per model
-    structure); the rows are padded to a power of two so that the few sample counts a
-    figure asks for share compilations.
+    structure); the rows go through it in blocks of one width, the last block padded, so
+    that every sample count a figure asks for shares one compilation.
     """
     global _EVALUATE
     if _EVALUATE is None:
@@ -264,12 +266,14 @@ def _evaluate(model: MobileManipulator, q: np.ndarray) -> tuple[np.ndarray, np.n
         _EVALUATE = eqx.filter_jit(frames)
     q = np.asarray(q, dtype=float).reshape(-1, model.n_q)
     n = q.shape[0]
-    rows = max(8, 1 << max(n - 1, 0).bit_length())
-    padded = (
-        np.concatenate([q, np.repeat(q[-1:], rows - n, axis=0)]) if n else np.zeros((8, model.n_q))
-    )
-    transforms, tips = _EVALUATE(model, padded)
-    return np.asarray(transforms)[:n], np.asarray(tips)[:n]
+    transforms, tips = [], []
+    for start in range(0, max(n, 1), _BLOCK):
+        block = q[start : start + _BLOCK] if n else np.zeros((1, model.n_q))
+        padded = np.concatenate([block, np.repeat(block[-1:], _BLOCK - len(block), axis=0)])
+        t_block, tip_block = _EVALUATE(model, padded)
+        transforms.append(np.asarray(t_block))
+        tips.append(np.asarray(tip_block))
+    return np.concatenate(transforms)[:n], np.concatenate(tips)[:n]
 
 
 class RobotDrawer:
