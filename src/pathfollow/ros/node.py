@@ -37,6 +37,7 @@ import numpy as np
 from pathfollow.control.realtime import RealTimeController
 from pathfollow.errors import InputError, PathfollowError
 from pathfollow.ros.dds import Participant
+from pathfollow.ros.path_clock import PathClock
 from pathfollow.ros.state_map import JointMap, continued, yaw
 from pathfollow.ros.stop import StopRequest
 from pathfollow.ros.timing import format_stats, timing_stats
@@ -118,23 +119,6 @@ def check_options(opts: ServeOptions, n_z: int | None = None) -> None:
             raise InputError("--safe-command", f"needs {n_z} finite values, got {safe.tolist()}")
 
 
-def path_parameter_table(controller, u0: float, ts: float, n: int) -> np.ndarray:
-    """``u`` at the samples ``0..n`` of the digital controller (one Euler/RK4 step of the
-    reference's rate per sample, as the host loop advances it), shape (n + 1,)."""
-    from pathfollow.sim.host_loop import _advance_body
-
-    def body(u, k):
-        u_next = _advance_body(controller, controller.reference, u, k * ts, ts, 1)
-        return u_next, u_next
-
-    @jax.jit
-    def table(u0):
-        _, us = jax.lax.scan(body, u0, jnp.arange(n, dtype=float))
-        return jnp.concatenate([u0[None], us])
-
-    return np.asarray(table(jnp.asarray(float(u0))))
-
-
 def _path_error_program(controller, n_q: int):
     """Compiled ``|d - d_des|`` of ``(q, u, t)`` in one float64 vector (the host loop's)."""
     from pathfollow.sim.host_loop import _path_error_body
@@ -169,11 +153,6 @@ class Node:
 
         scenario = setup.scenario
         controller = setup.controller
-        if controller.governor is not None:
-            raise InputError(
-                "controller.governor",
-                "serve does not carry the speed governor's factor yet: remove it from the scenario",
-            )
         model = controller.model
         self.n_q, self.n_z = int(model.n_q), int(model.n_z)
         check_options(opts, self.n_z)
@@ -195,8 +174,8 @@ class Node:
                 f"scenario's sample_time {ts_scenario:g} s"
             )
         self.law = RealTimeController(controller, mode, self.ts)
-        n = int(np.ceil(t_end / self.ts)) + 2
-        self.u_table = path_parameter_table(controller, setup.u0, self.ts, n)
+        self.clock = PathClock(controller, float(setup.u0), self.ts, t_end)
+        self.arrived = False
         self.err_fn = _path_error_program(controller, self.n_q)
         self.err_in = np.zeros(self.n_q + 2)
         # One call of each before the loop, so that the first sample pays no first-call cost.
@@ -319,9 +298,12 @@ class Node:
             return False
         # The digital controller's u at the sample (linear between samples: a robot's
         # stamps need not fall on the grid).
-        x = t / self.ts
-        i = min(int(x), self.u_table.size - 2)
-        u = float(self.u_table[i] + (x - i) * (self.u_table[i + 1] - self.u_table[i]))
+        u = self.clock.at(t)
+        if self.clock.arrived(u):
+            # Governed: the end of the path, whenever the governor let it come.
+            self.arrived = True
+            return False
+        speed = self.law.speed_factor
         t0 = time.perf_counter()
         tau = self.law.step(q, z, u, t)
         t1 = time.perf_counter()
@@ -329,15 +311,15 @@ class Node:
             tau = self.safe
         self._send(tau)
         sent = time.monotonic()
+        self.clock.sampled(t, u, speed, self.law.speed_rate)
         if self.mode == "watchdog":
             self.record.events.append({"kind": "resumed", "t_wall": sent})
             if sum(e["kind"] == "watchdog" for e in self.record.events) <= LOGGED_EVENTS:
                 self.log("serve: state is fresh again: commanding")
         self.mode, self.watchdog_since = "running", None
         self.samples += 1
-        self.record.rows.append(
-            (t, u, *q, *z, *tau, received, sent, t1 - t0, sent - received, MODES["running"])
-        )
+        timing = (received, sent, t1 - t0, sent - received, MODES["running"])
+        self.record.rows.append((t, u, speed, *q, *z, *tau, *timing))
         if self.samples % self.opts.status_every == 1:
             self.err_in[: self.n_q] = q
             self.err_in[self.n_q :] = (u, t)
@@ -460,6 +442,9 @@ def serve(
         import signal
 
         log(f"serve: stopped by {signal.Signals(stop.signum).name}: sent the safe command")
+    elif why == "end" and node.arrived:
+        t_last = node.record.rows[-1][0] if node.record.rows else 0.0
+        log(f"serve: at the end of the path (t = {t_last:.3f} s): sent the safe command")
     elif why == "end":
         log(f"serve: end of the run (t = {node.t_end:g} s): sent the safe command")
     summary = _results(node, why, out)
@@ -483,10 +468,10 @@ def _results(node: Node, why: str, out: Path | None) -> dict[str, Any]:
     from pathfollow.sim.io import write_json_atomic, write_npz_atomic
 
     n_q, n_z = node.n_q, node.n_z
-    rows = np.array(node.record.rows, dtype=float).reshape(-1, 2 + n_q + 2 * n_z + 5)
-    t, u = rows[:, 0], rows[:, 1]
-    q, z = rows[:, 2 : 2 + n_q], rows[:, 2 + n_q : 2 + n_q + n_z]
-    tau = rows[:, 2 + n_q + n_z : 2 + n_q + 2 * n_z]
+    rows = np.array(node.record.rows, dtype=float).reshape(-1, 3 + n_q + 2 * n_z + 5)
+    t, u, speed = rows[:, 0], rows[:, 1], rows[:, 2]
+    q, z = rows[:, 3 : 3 + n_q], rows[:, 3 + n_q : 3 + n_q + n_z]
+    tau = rows[:, 3 + n_q + n_z : 3 + n_q + 2 * n_z]
     received, _, step, latency, mode = rows[:, -5:].T
     err = path_errors(node.setup.controller, q, u, t)
     after = t >= node.setup.controller.reference.approach_time()
@@ -506,6 +491,8 @@ def _results(node: Node, why: str, out: Path | None) -> dict[str, Any]:
         "watchdog_bound_s": node.opts.watchdog * node.ts,
         "stale_stamps": node.stale_stamps,
         "watchdog_fired": sum(e["kind"] == "watchdog" for e in events),
+        "arrived_at_path_end": node.arrived,
+        "slowest_speed_factor": float(speed.min()) if t.size else None,
         "events": events,
         "timing": timing,
     }
@@ -518,6 +505,7 @@ def _results(node: Node, why: str, out: Path | None) -> dict[str, Any]:
                 {
                     "t": t,
                     "path_param": u,
+                    "speed_factor": speed,
                     "q": q,
                     "z": z,
                     "controls": tau,
