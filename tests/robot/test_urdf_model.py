@@ -139,11 +139,17 @@ def test_urdf_mass_matrix_equals_the_energy_route(build):
     model = build()
     rng = np.random.default_rng(5)
     qs = jnp.asarray(rng.uniform(-np.pi, np.pi, (20, model.n_q)))
-    fast = jax.vmap(model.mass_matrix)(qs)
-    slow = jax.vmap(lambda q: MobileManipulator.mass_matrix(model, q))(qs)
+
+    @eqx.filter_jit
+    def both(model, qs):
+        # One program each side (run op by op, the vmaps compiled hundreds of small ones).
+        slow = jax.vmap(lambda q: MobileManipulator.mass_matrix(model, q))(qs)
+        fast = jax.vmap(model.mass_matrix)(qs)
+        return fast, slow, jax.vmap(model.frame_transforms)(qs), jax.vmap(model.guidance_point)(qs)
+
+    fast, slow, frames, tips = both(model, qs)
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * float(jnp.abs(slow).max()))
-    frames = jax.vmap(model.frame_transforms)(qs)
-    np.testing.assert_allclose(frames[:, -1, :3, 3], jax.vmap(model.guidance_point)(qs), atol=1e-14)
+    np.testing.assert_allclose(frames[:, -1, :3, 3], tips, atol=1e-14)
     assert len(model.frame_parents) == frames.shape[1]
 
 
@@ -216,9 +222,15 @@ def test_urdf_newton_euler_coriolis_equals_christoffel_symbols(build):
     model = build()
     rng = np.random.default_rng(6)
     q, a, b = (jnp.asarray(rng.normal(size=(20, model.n_q))) for _ in range(3))
-    fast = jax.vmap(lambda q, a, b: coriolis_product(model, q, a, b))(q, a, b)
-    slow = jax.vmap(lambda q, a, b: christoffel_product(model, q, a, b))(q, a, b)
-    swapped = jax.vmap(lambda q, a, b: coriolis_product(model, q, b, a))(q, a, b)
+
+    @eqx.filter_jit
+    def products(model, q, a, b):
+        fast = jax.vmap(lambda q, a, b: coriolis_product(model, q, a, b))(q, a, b)
+        slow = jax.vmap(lambda q, a, b: christoffel_product(model, q, a, b))(q, a, b)
+        swapped = jax.vmap(lambda q, a, b: coriolis_product(model, q, b, a))(q, a, b)
+        return fast, slow, swapped
+
+    fast, slow, swapped = products(model, q, a, b)
     scale = float(jnp.abs(slow).max())
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(fast, swapped, rtol=0, atol=1e-12 * scale)
@@ -233,10 +245,19 @@ def test_a_payload_on_a_urdf_robot_enters_its_coriolis_terms():
     heavy = with_payload(bare, 2.0)
     rng = np.random.default_rng(8)
     q, a = (jnp.asarray(rng.normal(size=bare.n_q)) for _ in range(2))
-    with_load = coriolis_product(heavy, q, a, a)
-    np.testing.assert_allclose(with_load, christoffel_product(heavy, q, a, a), atol=1e-12)
+
+    @eqx.filter_jit
+    def products(heavy, bare, q, a):
+        return (
+            coriolis_product(heavy, q, a, a),
+            christoffel_product(heavy, q, a, a),
+            coriolis_product(bare, q, a, a),
+        )
+
+    with_load, by_christoffel, without = products(heavy, bare, q, a)
+    np.testing.assert_allclose(with_load, by_christoffel, atol=1e-12)
     # The payload's own share, 2 kg at the tool: not the bare robot's product.
-    assert float(jnp.abs(with_load - coriolis_product(bare, q, a, a)).max()) > 1e-3
+    assert float(jnp.abs(with_load - without).max()) > 1e-3
 
 
 def test_the_summary_names_the_inputs_and_reports_peaks_over_the_urdf_limits():
