@@ -78,9 +78,8 @@ class PathClock:
         if self.governed:
             self._step = _governed_step_program(controller)
             self._x = np.zeros(5)
-            self._t, self._u, self._u_next = 0.0, float(u0), float(u0)
             self._at(0.0, float(u0), 1.0, 0.0)  # compiled and run once before the loop
-            self._u_next = float(u0)
+            self._u_next = float(u0)  # no sample yet: u stays u0 until the first one
         else:
             n = int(np.ceil(t_end / self.ts)) + 2
             self._table = path_parameter_table(controller, u0, self.ts, n)
@@ -94,9 +93,10 @@ class PathClock:
             return float(self._u + x * (self._u_next - self._u))
         table = self._table
         x = t / self.ts
-        i = min(round(x) if abs(x - round(x)) < _ON_GRID else int(x), table.size - 2)
-        if abs(x - i) < _ON_GRID:
-            return float(table[i])
+        k = round(x)
+        if abs(x - k) < _ON_GRID and k < table.size:
+            return float(table[k])
+        i = min(int(x), table.size - 2)
         return float(table[i] + (x - i) * (table[i + 1] - table[i]))
 
     def sampled(self, t: float, u: float, s: float, sdot: float) -> None:
